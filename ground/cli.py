@@ -1,0 +1,84 @@
+"""`mavquad` console script: one entry point, one module per subcommand.
+
+Each subcommand lives in its own module exposing `add_arguments(parser)` and
+`run(args) -> int`; they are imported only when named, so `mavquad --help` stays fast and
+a missing optional dependency only affects the command that needs it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import importlib.util
+import sys
+
+from models.schema import SchemaError
+
+# name -> (module, one-line help). Order is the order shown in --help.
+SUBCOMMANDS: dict[str, tuple[str, str]] = {
+    "demo": ("ground.demo", "fly the physics vehicle through a short scripted flight and print what it did"),
+    "sitl": ("sitl.cli", "run the MAVLink emulator on a vehicle model"),
+    "fit": ("ground.fit_cli", "identify a hybrid model (process models / GP) from flight logs"),
+    "validate": ("ground.validate_cli", "RMSE tables and plots of a model against a validation flight"),
+    "record": ("ground.record_cli", "record a MAVLink link to a .tlog (optionally forwarding)"),
+    "inspect": ("ground.inspect_cli", "what is in a log: messages, rates, duration, segments, signals"),
+    "convert": ("ground.convert_cli", "convert a log to CSV"),
+    "mocap": ("ground.mocap_cli", "marker tracks + layout -> pose (SVD absolute orientation)"),
+    "discrepancy": ("ground.discrepancy_cli", "find, name and add the physical effect a model is missing"),
+}
+
+
+class CliError(Exception):
+    """A user-facing failure: printed as one line, exit status 1."""
+
+
+def _available() -> dict[str, tuple[str, str]]:
+    out = {}
+    for name, (module, help_) in SUBCOMMANDS.items():
+        if importlib.util.find_spec(module) is not None:
+            out[name] = (module, help_)
+    return out
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="mavquad",
+        description="MAVLink SITL quadrotor emulator flying identified models, and the ground "
+        "tools that identify them. Run 'mavquad COMMAND --help' for a command's options.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    for name, (module, help_) in _available().items():
+        p = sub.add_parser(name, help=help_, description=help_,
+                           formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+        p.set_defaults(_module=module)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser()
+    # Parse the command name first, then let its module define the rest of the options.
+    if argv and argv[0] in SUBCOMMANDS and not argv[0].startswith("-"):
+        name = argv[0]
+        if name not in _available():
+            print(f"mavquad: error: command '{name}' is not available in this installation", file=sys.stderr)
+            return 2
+        module = importlib.import_module(SUBCOMMANDS[name][0])
+        p = argparse.ArgumentParser(prog=f"mavquad {name}", description=SUBCOMMANDS[name][1],
+                                    formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+        module.add_arguments(p)
+        args = p.parse_args(argv[1:])
+        try:
+            return int(module.run(args) or 0)
+        except (CliError, SchemaError) as e:
+            print(f"mavquad {name}: error: {e}", file=sys.stderr)
+            return 1
+        except KeyboardInterrupt:
+            return 130
+    parser.parse_args(argv)  # prints help / usage errors
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

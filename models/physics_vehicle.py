@@ -1,0 +1,105 @@
+"""The physics vehicle: stability controller + mixer + Newton-Euler plant.
+
+This is "the real vehicle with its unknown autopilot" of the thesis: the truth source for
+synthetic flights, and a `VehicleModel` the emulator can fly.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from models import frames, plant
+from models.mixer import allocate
+from models.quad_params import QuadParams
+from models.schema import Fields, check_document
+from models.stability import StabilityController, StabilityGains
+from models.vehicle import PilotCommand, VehicleState
+
+KIND = "physics"
+SCHEMA_VERSION = 1
+
+
+class PhysicsVehicle:
+    """Implements models.vehicle.VehicleModel."""
+
+    def __init__(self, params: QuadParams | None = None, gains: StabilityGains | None = None,
+                 name: str = "physics"):
+        self.params = params or QuadParams()
+        self.gains = gains or StabilityGains()
+        self.name = name
+        self.controller = StabilityController(self.params, self.gains)
+        self._plant = plant.PlantState()
+        self._state = self._snapshot(self._plant, (0.0, 0.0, 0.0))
+
+    # -- VehicleModel -------------------------------------------------------------
+    @property
+    def hover_thrust_norm(self) -> float:
+        return self.params.hover_thrust_norm
+
+    @property
+    def state(self) -> VehicleState:
+        return self._state
+
+    @property
+    def plant_state(self) -> plant.PlantState:
+        return self._plant
+
+    def reset(self, initial_state: VehicleState | None = None) -> VehicleState:
+        """Start at rest on the ground, or at `initial_state` (rotors at hover when airborne)."""
+        self.controller.reset()
+        if initial_state is None:
+            self._plant = plant.PlantState()
+        else:
+            airborne = initial_state.pos_ned_m[2] < plant.GROUND_Z_NED_M
+            w = self.params.hover_rotor_speed_rad_s if airborne else 0.0
+            rotors = tuple(initial_state.rotor_rad_s) if len(initial_state.rotor_rad_s) == 4 else (w, w, w, w)
+            self._plant = plant.PlantState(
+                tuple(initial_state.pos_ned_m), tuple(initial_state.vel_ned_m_s),
+                frames.quat_normalize(tuple(initial_state.q_wxyz)), tuple(initial_state.omega_frd_rad_s),
+                rotors)
+        self._state = self._snapshot(self._plant, plant.acceleration_ned(self._plant, self.params))
+        return self._state
+
+    def step(self, cmd: PilotCommand, dt: float) -> VehicleState:
+        s = self._plant
+        landed = plant.resting_on_ground(s, self.params)
+        t, l, m, n = self.controller.update(cmd, s.q_wxyz, s.omega_frd_rad_s, dt, landed)
+        rotor_cmd = allocate(t, l, m, n, self.params)
+        self._plant = plant.step(s, rotor_cmd, self.params, dt)
+        self._state = self._snapshot(self._plant, plant.acceleration_ned(self._plant, self.params))
+        return self._state
+
+    # -- helpers ------------------------------------------------------------------
+    def _snapshot(self, s: plant.PlantState, acc: frames.Vec3) -> VehicleState:
+        g = self.params.gravity_m_s2
+        f_ned = (acc[0], acc[1], acc[2] - g)  # specific force = acceleration - gravity
+        return VehicleState(
+            pos_ned_m=s.pos_ned_m, vel_ned_m_s=s.vel_ned_m_s, acc_ned_m_s2=acc, q_wxyz=s.q_wxyz,
+            omega_frd_rad_s=s.omega_frd_rad_s,
+            specific_force_frd_m_s2=frames.quat_rotate_inv(s.q_wxyz, f_ned),
+            thrust_n=plant.thrust_n(s, self.params), rotor_rad_s=s.rotor_rad_s,
+            on_ground=plant.resting_on_ground(s, self.params),
+        )
+
+    # -- YAML ---------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        return {"kind": KIND, "schema_version": SCHEMA_VERSION, "name": self.name,
+                "params": self.params.to_dict(), "stability": self.gains.to_dict()}
+
+    @classmethod
+    def from_dict(cls, doc: dict[str, Any], source: str = "<dict>") -> "PhysicsVehicle":
+        check_document(doc, source, KIND)
+        top = Fields(doc, source)
+        top.get_str("kind")
+        version = top.get_int("schema_version")
+        if version != SCHEMA_VERSION:
+            raise top.error("schema_version", f"is {version}; this version reads {SCHEMA_VERSION}")
+        name = top.get_str("name", "physics")
+        params = QuadParams.from_fields(top.get_mapping("params"))
+        gains = StabilityGains.from_fields(top.get_mapping("stability"))
+        top.done()
+        return cls(params, gains, name)
+
+
+DEFAULT_MODEL_PATH = Path(__file__).parent / "data" / "physics_default.yaml"

@@ -1,0 +1,123 @@
+"""Truth plant: 6-DOF Newton-Euler quadrotor (thesis §II), world NED, body FRD.
+
+    ṗ = v,  m v̇ = R(q) (0, 0, -T) + m g e_z,  q̇ = ½ q ⊗ (0, ω),
+    I ω̇ = τ - ω × I ω,  Ω̇_i = (Ω_cmd,i - Ω_i) / τ_motor
+
+`step` is pure: one RK4 step, quaternion renormalised, then ground contact. The state is a
+flat NamedTuple of floats; this is the emulator's hot path, where plain floats beat numpy.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+from models import frames
+from models.quad_params import QuadParams
+
+
+class PlantState(NamedTuple):
+    pos_ned_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    vel_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    q_wxyz: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)  # body FRD -> NED
+    omega_frd_rad_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rotor_rad_s: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+
+
+# Ground plane at z_ned = 0 (local origin on the ground); positive z is below it.
+GROUND_Z_NED_M = 0.0
+
+
+def _deriv(s: list[float], wc: tuple[float, float, float, float], p: QuadParams) -> list[float]:
+    _, _, _, vx, vy, vz, qw, qx, qy, qz, wp, wq, wr, w1, w2, w3, w4 = s
+    s1, s2, s3, s4 = w1 * w1, w2 * w2, w3 * w3, w4 * w4
+    b = p.thrust_coeff_n_s2
+    bl = b * p.arm_length_m
+    a_t = b * (s1 + s2 + s3 + s4) / p.mass_kg
+    # R(q) (0, 0, -a_t): minus a_t times the third column of R.
+    ax = -a_t * 2.0 * (qx * qz + qw * qy)
+    ay = -a_t * 2.0 * (qy * qz - qw * qx)
+    az = -a_t * (1.0 - 2.0 * (qx * qx + qy * qy)) + p.gravity_m_s2
+    ixx, iyy, izz = p.ixx_kg_m2, p.iyy_kg_m2, p.izz_kg_m2
+    dp = (bl * (s4 - s2) - (izz - iyy) * wq * wr) / ixx
+    dq = (bl * (s1 - s3) - (ixx - izz) * wr * wp) / iyy
+    dr = (p.drag_coeff_n_m_s2 * (s1 + s3 - s2 - s4) - (iyy - ixx) * wp * wq) / izz
+    tau = p.motor_time_constant_s
+    if tau > 0.0:
+        k = 1.0 / tau
+        dm = ((wc[0] - w1) * k, (wc[1] - w2) * k, (wc[2] - w3) * k, (wc[3] - w4) * k)
+    else:
+        dm = (0.0, 0.0, 0.0, 0.0)
+    return [
+        vx, vy, vz, ax, ay, az,
+        0.5 * (-qx * wp - qy * wq - qz * wr),
+        0.5 * (qw * wp + qy * wr - qz * wq),
+        0.5 * (qw * wq - qx * wr + qz * wp),
+        0.5 * (qw * wr + qx * wq - qy * wp),
+        dp, dq, dr, dm[0], dm[1], dm[2], dm[3],
+    ]
+
+
+def clip_rotor_command(cmd: tuple[float, ...], p: QuadParams) -> tuple[float, float, float, float]:
+    lo, hi = p.rotor_speed_min_rad_s, p.rotor_speed_max_rad_s
+    out = []
+    for c in cmd:
+        c = float(c)
+        out.append(lo if not c > lo else hi if c > hi else c)  # NaN -> lo
+    return tuple(out)  # type: ignore[return-value]
+
+
+def step(state: PlantState, motor_cmd_rad_s: tuple[float, ...], p: QuadParams, dt: float) -> PlantState:
+    """Advance the plant by dt [s] under commanded rotor speeds [rad/s] (clipped to limits)."""
+    wc = clip_rotor_command(motor_cmd_rad_s, p)
+    s0 = [*state.pos_ned_m, *state.vel_ned_m_s, *state.q_wxyz, *state.omega_frd_rad_s, *state.rotor_rad_s]
+    if p.motor_time_constant_s <= 0.0:
+        s0[13:17] = wc
+    h2 = 0.5 * dt
+    k1 = _deriv(s0, wc, p)
+    k2 = _deriv([a + h2 * b for a, b in zip(s0, k1)], wc, p)
+    k3 = _deriv([a + h2 * b for a, b in zip(s0, k2)], wc, p)
+    k4 = _deriv([a + dt * b for a, b in zip(s0, k3)], wc, p)
+    h6 = dt / 6.0
+    s = [a + h6 * (b1 + 2.0 * (b2 + b3) + b4) for a, b1, b2, b3, b4 in zip(s0, k1, k2, k3, k4)]
+    qn = math.sqrt(s[6] * s[6] + s[7] * s[7] + s[8] * s[8] + s[9] * s[9])
+    q = (s[6] / qn, s[7] / qn, s[8] / qn, s[9] / qn)
+    new = PlantState((s[0], s[1], s[2]), (s[3], s[4], s[5]), q, (s[10], s[11], s[12]),
+                     (s[13], s[14], s[15], s[16]))
+    if s[2] >= GROUND_Z_NED_M:
+        new = _ground_contact(new, p)
+    return new
+
+
+def thrust_n(state: PlantState, p: QuadParams) -> float:
+    return p.thrust_coeff_n_s2 * sum(w * w for w in state.rotor_rad_s)
+
+
+def resting_on_ground(state: PlantState, p: QuadParams) -> bool:
+    """At the ground plane with thrust that cannot lift the vehicle (ground pushes back)."""
+    if state.pos_ned_m[2] < GROUND_Z_NED_M or state.vel_ned_m_s[2] < 0.0:
+        return False
+    return thrust_n(state, p) <= p.mass_kg * p.gravity_m_s2
+
+
+def _ground_contact(s: PlantState, p: QuadParams) -> PlantState:
+    """The ground is a rigid plane: no penetration, no sinking; friction holds a resting vehicle.
+
+    With thrust below weight the vehicle sits level on its legs (yaw kept), at rest. With more
+    thrust it keeps only upward vertical velocity, so it can take off.
+    """
+    x, y, _ = s.pos_ned_m
+    if thrust_n(s, p) <= p.mass_kg * p.gravity_m_s2:
+        level = frames.quat_from_euler(0.0, 0.0, frames.euler_from_quat(s.q_wxyz)[2])
+        return PlantState((x, y, GROUND_Z_NED_M), (0.0, 0.0, 0.0), level, (0.0, 0.0, 0.0), s.rotor_rad_s)
+    vx, vy, vz = s.vel_ned_m_s
+    return s._replace(pos_ned_m=(x, y, GROUND_Z_NED_M), vel_ned_m_s=(vx, vy, min(vz, 0.0)))
+
+
+def acceleration_ned(state: PlantState, p: QuadParams) -> tuple[float, float, float]:
+    """Kinematic acceleration [m/s²] at this state (zero while resting on the ground)."""
+    if resting_on_ground(state, p):
+        return (0.0, 0.0, 0.0)
+    s = [*state.pos_ned_m, *state.vel_ned_m_s, *state.q_wxyz, *state.omega_frd_rad_s, *state.rotor_rad_s]
+    d = _deriv(s, state.rotor_rad_s, p)
+    return (d[3], d[4], d[5])

@@ -1,0 +1,116 @@
+"""Position controller (thesis eq. 14-16), for any VehicleModel.
+
+Outer loop X, Y (NED): PIDs give horizontal accelerations, turned into roll/pitch references
+in the heading frame (rotated by ψ). Inner loop Z: a PID gives the vertical acceleration and
+    thrust = hover_thrust_norm (g - a_down) / (g cφ cθ)
+which is eq. 16, U1 = m (g - a_down) / (cφ cθ), written with the model's hover thrust
+(ArduPilot's MOT_THST_HOVER) instead of its mass, so it flies identified models too.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+from models import frames
+from models.pid import Pid, PidGains
+from models.schema import Fields
+from models.vehicle import GRAVITY_M_S2, PilotCommand, VehicleState
+
+NAN = float("nan")
+
+
+class PositionTarget(NamedTuple):
+    """NaN in a position axis = velocity control on that axis; NaN yaw = hold none (rate only)."""
+
+    pos_ned_m: frames.Vec3 = (NAN, NAN, NAN)
+    vel_ned_m_s: frames.Vec3 = (0.0, 0.0, 0.0)  # feed-forward / velocity setpoint
+    yaw_rad: float = NAN
+    yaw_rate_rad_s: float = 0.0
+
+
+@dataclass(frozen=True)
+class PositionGains:
+    # ωn ≈ 1.5 rad/s, ζ ≈ 0.9 horizontally; ωn ≈ 2.2, ζ ≈ 1 vertically; slow integrators trim
+    # hover-thrust and attitude-bias errors. Checked by tests/test_controllers.py.
+    xy: PidGains = PidGains(kp=2.2, ki=0.3, kd=2.8, i_limit=1.5, out_limit=8.0, i_zone=0.3)
+    z: PidGains = PidGains(kp=5.0, ki=1.0, kd=4.5, i_limit=3.0, out_limit=6.0, i_zone=0.3)
+    yaw_kp: float = 2.0  # 1/s, heading error -> yaw-rate reference
+    yaw_rate_max_rad_s: float = math.radians(90.0)
+    tilt_max_rad: float = math.radians(30.0)
+    speed_max_m_s: float = 5.0  # limits the velocity the position loop asks for
+
+    def to_dict(self) -> dict:
+        return {"xy": self.xy.to_dict(), "z": self.z.to_dict(), "yaw_kp": self.yaw_kp,
+                "yaw_rate_max_rad_s": self.yaw_rate_max_rad_s, "tilt_max_rad": self.tilt_max_rad,
+                "speed_max_m_s": self.speed_max_m_s}
+
+    @classmethod
+    def from_fields(cls, fl: Fields) -> "PositionGains":
+        d = cls()
+        g = cls(
+            xy=PidGains.from_fields(fl.get_mapping("xy")),
+            z=PidGains.from_fields(fl.get_mapping("z")),
+            yaw_kp=fl.get_float("yaw_kp", d.yaw_kp, min=0.0),
+            yaw_rate_max_rad_s=fl.get_float("yaw_rate_max_rad_s", d.yaw_rate_max_rad_s, positive=True),
+            tilt_max_rad=fl.get_float("tilt_max_rad", d.tilt_max_rad, positive=True, max=math.pi / 2),
+            speed_max_m_s=fl.get_float("speed_max_m_s", d.speed_max_m_s, positive=True),
+        )
+        fl.done()
+        return g
+
+
+class PositionController:
+    def __init__(self, gains: PositionGains | None = None, gravity_m_s2: float = GRAVITY_M_S2):
+        self.g = gains or PositionGains()
+        self.gravity = gravity_m_s2
+        self.x, self.y, self.z = Pid(self.g.xy), Pid(self.g.xy), Pid(self.g.z)
+
+    def reset(self) -> None:
+        for pid in (self.x, self.y, self.z):
+            pid.reset()
+
+    def _axis(self, pid: Pid, ref: float, pos: float, vel: float, vel_ref: float, dt: float) -> float:
+        if ref != ref:  # NaN: velocity control, P on velocity with the damping gain
+            pid.reset()
+            u = pid.g.kd * (vel_ref - vel)
+            return max(-pid.g.out_limit, min(pid.g.out_limit, u))
+        # Clamp the error so the PD's steady cruise speed (kp e / kd) stays <= speed_max.
+        if pid.g.kp > 0.0:
+            e_max = self.g.speed_max_m_s * max(pid.g.kd, 1e-9) / pid.g.kp
+            ref = pos + max(-e_max, min(e_max, ref - pos))
+        # derivative on the measurement, relative to the feed-forward velocity
+        return pid.update(ref, pos, dt, dy_dt=vel - vel_ref)
+
+    def update(self, state: VehicleState, target: PositionTarget, hover_thrust_norm: float,
+               dt: float) -> PilotCommand:
+        g, grav = self.g, self.gravity
+        pn, pe, pd = state.pos_ned_m
+        vn, ve, vd = state.vel_ned_m_s
+        rn, re, rd = target.pos_ned_m
+        fn, fe, fd = (v if v == v else 0.0 for v in target.vel_ned_m_s)
+        roll, pitch, yaw = frames.euler_from_quat(state.q_wxyz)
+        a_n = self._axis(self.x, rn, pn, vn, fn, dt)
+        a_e = self._axis(self.y, re, pe, ve, fe, dt)
+        a_d = self._axis(self.z, rd, pd, vd, fd, dt)
+        # eq. 14 in NED/FRD: forward accel = -g tanθ, rightward accel = g tanφ / cosθ
+        cy, sy = math.cos(yaw), math.sin(yaw)
+        a_fwd = a_n * cy + a_e * sy
+        a_right = -a_n * sy + a_e * cy
+        tmax = g.tilt_max_rad
+        a_h_max = grav * math.tan(tmax)  # the total tilt, not each axis, is limited
+        a_h = math.hypot(a_fwd, a_right)
+        if a_h > a_h_max:
+            a_fwd, a_right = a_fwd * a_h_max / a_h, a_right * a_h_max / a_h
+        pitch_ref = math.atan2(-a_fwd, grav)
+        roll_ref = math.atan2(a_right * math.cos(pitch_ref), grav)
+        # eq. 16 with tilt compensation, on the measured attitude
+        tilt = max(math.cos(roll) * math.cos(pitch), 0.5)
+        thrust = hover_thrust_norm * (grav - a_d) / (grav * tilt)
+        thrust = min(max(thrust, 0.0), 1.0)
+        yaw_rate = target.yaw_rate_rad_s if target.yaw_rate_rad_s == target.yaw_rate_rad_s else 0.0
+        if target.yaw_rad == target.yaw_rad:
+            yaw_rate += g.yaw_kp * frames.wrap_pi(target.yaw_rad - yaw)
+        yaw_rate = max(-g.yaw_rate_max_rad_s, min(g.yaw_rate_max_rad_s, yaw_rate))
+        return PilotCommand(roll_ref, pitch_ref, yaw_rate, thrust)
