@@ -39,3 +39,10 @@ def bundled_model_path(name: str) -> Path:
         names = sorted(q.stem for q in DATA_DIR.glob("*.yaml"))
         raise SchemaError(f"no bundled model {name!r}; bundled: {', '.join(names)}")
     return p
+
+
+def default_model_path() -> Path:
+    """The model the emulator flies when none is named: the bundled identified model of a
+    real 250-size quad when present, else the physics vehicle."""
+    hybrid = DATA_DIR / "hybrid_default.yaml"
+    return hybrid if hybrid.exists() else DATA_DIR / "physics_default.yaml"

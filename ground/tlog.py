@@ -1,0 +1,56 @@
+"""Telemetry logs (.tlog): each MAVLink packet behind its 8-byte big-endian timestamp in µs.
+
+That is exactly what MAVProxy and QGroundControl write, so mavlogdump.py and those tools
+read our logs and we read theirs.
+"""
+
+from __future__ import annotations
+
+import os
+import struct
+from pathlib import Path
+from typing import BinaryIO
+
+_STAMP = struct.Struct(">Q")
+
+
+class TlogWriter:
+    """Appends packets; flushes to the OS at least every `flush_interval_s` of log time.
+
+    Opening refuses to overwrite an existing file unless overwrite=True.
+    """
+
+    def __init__(self, path: str | Path, overwrite: bool = False, flush_interval_s: float = 0.05):
+        self.path = Path(path)
+        mode = "wb" if overwrite else "xb"
+        try:
+            self._f: BinaryIO = open(self.path, mode)
+        except FileExistsError:
+            raise FileExistsError(f"{self.path} exists; refusing to overwrite it") from None
+        self._flush_us = int(flush_interval_s * 1e6)
+        self._last_flush_us: int | None = None
+        self.packets = 0
+        self.bytes = 0
+
+    def write(self, time_us: int, packet: bytes) -> None:
+        self._f.write(_STAMP.pack(int(time_us)) + packet)
+        self.packets += 1
+        self.bytes += 8 + len(packet)
+        if self._last_flush_us is None or time_us - self._last_flush_us >= self._flush_us:
+            self.flush()
+            self._last_flush_us = time_us
+
+    def flush(self) -> None:
+        self._f.flush()
+
+    def close(self) -> None:
+        if not self._f.closed:
+            self._f.flush()
+            os.fsync(self._f.fileno())
+            self._f.close()
+
+    def __enter__(self) -> "TlogWriter":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
