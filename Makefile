@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	@touch $(STAMP)
 
 run: $(STAMP)
-	$(VENV)/bin/mavquad sitl $(ARGS)
+	@if $(VENV)/bin/python -c 'import sitl.cli' 2>/dev/null; then $(VENV)/bin/mavquad sitl $(ARGS); else $(VENV)/bin/mavquad demo $(ARGS); fi
 
 demo: $(STAMP)
 	$(VENV)/bin/mavquad demo $(ARGS)

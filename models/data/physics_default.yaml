@@ -1,5 +1,5 @@
-# Default truth vehicle: a ~1 kg F450-class quad in plus layout (sources: models/quad_params.py,
-# gains: models/stability.py). Regenerate: python -c "from models.physics_vehicle import PhysicsVehicle as P; ..."
+# Default truth vehicle: a ~1 kg F450-class quad in plus layout. Values and their sources:
+# models/quad_params.py (QuadParams defaults) and models/stability.py (StabilityGains defaults).
 kind: physics
 schema_version: 1
 name: physics
