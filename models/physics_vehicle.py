@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from models import frames, plant
+from models.effects import Effect, EffectSet, effects_from_list
 from models.mixer import allocate
 from models.quad_params import QuadParams
 from models.schema import Fields, check_document
@@ -24,13 +25,16 @@ class PhysicsVehicle:
     """Implements models.vehicle.VehicleModel."""
 
     def __init__(self, params: QuadParams | None = None, gains: StabilityGains | None = None,
-                 name: str = "physics"):
+                 name: str = "physics", effects: tuple[Effect, ...] = ()):
         self.params = params or QuadParams()
         self.gains = gains or StabilityGains()
         self.name = name
+        # Hidden physical effects (models/effects.py): force terms act inside the plant's
+        # derivative, command-side ones filter the pilot command.
+        self.effects = EffectSet(effects)
         self.controller = StabilityController(self.params, self.gains)
         self._plant = plant.PlantState()
-        self._state = self._snapshot(self._plant, (0.0, 0.0, 0.0))
+        self._state = self._snapshot(self._plant)
 
     # -- VehicleModel -------------------------------------------------------------
     @property
@@ -48,6 +52,7 @@ class PhysicsVehicle:
     def reset(self, initial_state: VehicleState | None = None) -> VehicleState:
         """Start at rest on the ground, or at `initial_state` (rotors at hover when airborne)."""
         self.controller.reset()
+        self.effects.reset()
         if initial_state is None:
             self._plant = plant.PlantState()
         else:
@@ -58,20 +63,27 @@ class PhysicsVehicle:
                 tuple(initial_state.pos_ned_m), tuple(initial_state.vel_ned_m_s),
                 frames.quat_normalize(tuple(initial_state.q_wxyz)), tuple(initial_state.omega_frd_rad_s),
                 rotors)
-        self._state = self._snapshot(self._plant, plant.acceleration_ned(self._plant, self.params))
+        self._state = self._snapshot(self._plant)
         return self._state
+
+    def with_effects(self, effects: tuple[Effect, ...]) -> "PhysicsVehicle":
+        """A copy of this vehicle with `effects` added to its own."""
+        return PhysicsVehicle(self.params, self.gains, self.name, self.effects.effects + tuple(effects))
 
     def step(self, cmd: PilotCommand, dt: float) -> VehicleState:
         s = self._plant
+        if self.effects.filters:
+            cmd = self.effects.filter_command(cmd, dt)
         landed = plant.resting_on_ground(s, self.params)
         t, l, m, n = self.controller.update(cmd, s.q_wxyz, s.omega_frd_rad_s, dt, landed)
         rotor_cmd = allocate(t, l, m, n, self.params)
-        self._plant = plant.step(s, rotor_cmd, self.params, dt)
-        self._state = self._snapshot(self._plant, plant.acceleration_ned(self._plant, self.params))
+        self._plant = plant.step(s, rotor_cmd, self.params, dt, self.effects.force_effects)
+        self._state = self._snapshot(self._plant)
         return self._state
 
     # -- helpers ------------------------------------------------------------------
-    def _snapshot(self, s: plant.PlantState, acc: frames.Vec3) -> VehicleState:
+    def _snapshot(self, s: plant.PlantState) -> VehicleState:
+        acc = plant.acceleration_ned(s, self.params, self.effects.force_effects)
         g = self.params.gravity_m_s2
         f_ned = (acc[0], acc[1], acc[2] - g)  # specific force = acceleration - gravity
         return VehicleState(
@@ -84,8 +96,11 @@ class PhysicsVehicle:
 
     # -- YAML ---------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
-        return {"kind": KIND, "schema_version": SCHEMA_VERSION, "name": self.name,
-                "params": self.params.to_dict(), "stability": self.gains.to_dict()}
+        d = {"kind": KIND, "schema_version": SCHEMA_VERSION, "name": self.name,
+             "params": self.params.to_dict(), "stability": self.gains.to_dict()}
+        if self.effects.effects:
+            d["effects"] = self.effects.to_list()
+        return d
 
     @classmethod
     def from_dict(cls, doc: dict[str, Any], source: str = "<dict>") -> "PhysicsVehicle":
@@ -98,8 +113,9 @@ class PhysicsVehicle:
         name = top.get_str("name", "physics")
         params = QuadParams.from_fields(top.get_mapping("params"))
         gains = StabilityGains.from_fields(top.get_mapping("stability"))
+        effects = effects_from_list(top.get_any("effects", []), source)
         top.done()
-        return cls(params, gains, name)
+        return cls(params, gains, name, effects)
 
 
 DEFAULT_MODEL_PATH = Path(__file__).parent / "data" / "physics_default.yaml"

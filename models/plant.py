@@ -13,6 +13,7 @@ import math
 from typing import NamedTuple
 
 from models import frames
+from models.effects import Effect, EffectContext, apply_forces
 from models.quad_params import QuadParams
 
 
@@ -28,16 +29,22 @@ class PlantState(NamedTuple):
 GROUND_Z_NED_M = 0.0
 
 
-def _deriv(s: list[float], wc: tuple[float, float, float, float], p: QuadParams) -> list[float]:
-    _, _, _, vx, vy, vz, qw, qx, qy, qz, wp, wq, wr, w1, w2, w3, w4 = s
+def _deriv(s: list[float], wc: tuple[float, float, float, float], p: QuadParams,
+           effects: tuple[Effect, ...] = ()) -> list[float]:
+    x, y, z, vx, vy, vz, qw, qx, qy, qz, wp, wq, wr, w1, w2, w3, w4 = s
     s1, s2, s3, s4 = w1 * w1, w2 * w2, w3 * w3, w4 * w4
     b = p.thrust_coeff_n_s2
     bl = b * p.arm_length_m
     a_t = b * (s1 + s2 + s3 + s4) / p.mass_kg
+    ex = ey = ez = 0.0
+    if effects:  # hidden physical effects (models/effects.py); none in the plain plant
+        ctx = EffectContext((x, y, z), (vx, vy, vz), (qw, qx, qy, qz), a_t)
+        scale, (ex, ey, ez) = apply_forces(effects, ctx)
+        a_t *= scale
     # R(q) (0, 0, -a_t): minus a_t times the third column of R.
-    ax = -a_t * 2.0 * (qx * qz + qw * qy)
-    ay = -a_t * 2.0 * (qy * qz - qw * qx)
-    az = -a_t * (1.0 - 2.0 * (qx * qx + qy * qy)) + p.gravity_m_s2
+    ax = -a_t * 2.0 * (qx * qz + qw * qy) + ex
+    ay = -a_t * 2.0 * (qy * qz - qw * qx) + ey
+    az = -a_t * (1.0 - 2.0 * (qx * qx + qy * qy)) + p.gravity_m_s2 + ez
     ixx, iyy, izz = p.ixx_kg_m2, p.iyy_kg_m2, p.izz_kg_m2
     dp = (bl * (s4 - s2) - (izz - iyy) * wq * wr) / ixx
     dq = (bl * (s1 - s3) - (ixx - izz) * wr * wp) / iyy
@@ -67,17 +74,20 @@ def clip_rotor_command(cmd: tuple[float, ...], p: QuadParams) -> tuple[float, fl
     return tuple(out)  # type: ignore[return-value]
 
 
-def step(state: PlantState, motor_cmd_rad_s: tuple[float, ...], p: QuadParams, dt: float) -> PlantState:
-    """Advance the plant by dt [s] under commanded rotor speeds [rad/s] (clipped to limits)."""
+def step(state: PlantState, motor_cmd_rad_s: tuple[float, ...], p: QuadParams, dt: float,
+         effects: tuple[Effect, ...] = ()) -> PlantState:
+    """Advance the plant by dt [s] under commanded rotor speeds [rad/s] (clipped to limits).
+
+    `effects`: force effects (drag, wind, ground effect, ...) acting inside the derivative."""
     wc = clip_rotor_command(motor_cmd_rad_s, p)
     s0 = [*state.pos_ned_m, *state.vel_ned_m_s, *state.q_wxyz, *state.omega_frd_rad_s, *state.rotor_rad_s]
     if p.motor_time_constant_s <= 0.0:
         s0[13:17] = wc
     h2 = 0.5 * dt
-    k1 = _deriv(s0, wc, p)
-    k2 = _deriv([a + h2 * b for a, b in zip(s0, k1)], wc, p)
-    k3 = _deriv([a + h2 * b for a, b in zip(s0, k2)], wc, p)
-    k4 = _deriv([a + dt * b for a, b in zip(s0, k3)], wc, p)
+    k1 = _deriv(s0, wc, p, effects)
+    k2 = _deriv([a + h2 * b for a, b in zip(s0, k1)], wc, p, effects)
+    k3 = _deriv([a + h2 * b for a, b in zip(s0, k2)], wc, p, effects)
+    k4 = _deriv([a + dt * b for a, b in zip(s0, k3)], wc, p, effects)
     h6 = dt / 6.0
     s = [a + h6 * (b1 + 2.0 * (b2 + b3) + b4) for a, b1, b2, b3, b4 in zip(s0, k1, k2, k3, k4)]
     qn = math.sqrt(s[6] * s[6] + s[7] * s[7] + s[8] * s[8] + s[9] * s[9])
@@ -90,6 +100,7 @@ def step(state: PlantState, motor_cmd_rad_s: tuple[float, ...], p: QuadParams, d
 
 
 def thrust_n(state: PlantState, p: QuadParams) -> float:
+    """Collective rotor thrust (out of ground effect)."""
     return p.thrust_coeff_n_s2 * sum(w * w for w in state.rotor_rad_s)
 
 
@@ -114,10 +125,10 @@ def _ground_contact(s: PlantState, p: QuadParams) -> PlantState:
     return s._replace(pos_ned_m=(x, y, GROUND_Z_NED_M), vel_ned_m_s=(vx, vy, min(vz, 0.0)))
 
 
-def acceleration_ned(state: PlantState, p: QuadParams) -> tuple[float, float, float]:
+def acceleration_ned(state: PlantState, p: QuadParams, effects: tuple[Effect, ...] = ()) -> tuple[float, float, float]:
     """Kinematic acceleration [m/s²] at this state (zero while resting on the ground)."""
     if resting_on_ground(state, p):
         return (0.0, 0.0, 0.0)
     s = [*state.pos_ned_m, *state.vel_ned_m_s, *state.q_wxyz, *state.omega_frd_rad_s, *state.rotor_rad_s]
-    d = _deriv(s, state.rotor_rad_s, p)
+    d = _deriv(s, state.rotor_rad_s, p, effects)
     return (d[3], d[4], d[5])

@@ -34,17 +34,18 @@ class PositionTarget(NamedTuple):
 class PositionGains:
     # ωn ≈ 1.5 rad/s, ζ ≈ 0.9 horizontally; ωn ≈ 2.2, ζ ≈ 1 vertically; slow integrators trim
     # hover-thrust and attitude-bias errors. Checked by tests/test_controllers.py.
-    xy: PidGains = PidGains(kp=2.2, ki=0.3, kd=2.8, i_limit=1.5, out_limit=8.0, i_zone=0.3)
-    z: PidGains = PidGains(kp=5.0, ki=1.0, kd=4.5, i_limit=3.0, out_limit=6.0, i_zone=0.3)
+    xy: PidGains = PidGains(kp=2.2, ki=0.3, kd=2.8, i_limit=3.0, out_limit=8.0)
+    z: PidGains = PidGains(kp=5.0, ki=1.0, kd=4.5, i_limit=3.0, out_limit=6.0)
     yaw_kp: float = 2.0  # 1/s, heading error -> yaw-rate reference
     yaw_rate_max_rad_s: float = math.radians(90.0)
     tilt_max_rad: float = math.radians(30.0)
     speed_max_m_s: float = 5.0  # limits the velocity the position loop asks for
+    i_speed_zone_m_s: float = 0.05  # integrators run only below this relative speed
 
     def to_dict(self) -> dict:
         return {"xy": self.xy.to_dict(), "z": self.z.to_dict(), "yaw_kp": self.yaw_kp,
                 "yaw_rate_max_rad_s": self.yaw_rate_max_rad_s, "tilt_max_rad": self.tilt_max_rad,
-                "speed_max_m_s": self.speed_max_m_s}
+                "speed_max_m_s": self.speed_max_m_s, "i_speed_zone_m_s": self.i_speed_zone_m_s}
 
     @classmethod
     def from_fields(cls, fl: Fields) -> "PositionGains":
@@ -56,6 +57,7 @@ class PositionGains:
             yaw_rate_max_rad_s=fl.get_float("yaw_rate_max_rad_s", d.yaw_rate_max_rad_s, positive=True),
             tilt_max_rad=fl.get_float("tilt_max_rad", d.tilt_max_rad, positive=True, max=math.pi / 2),
             speed_max_m_s=fl.get_float("speed_max_m_s", d.speed_max_m_s, positive=True),
+            i_speed_zone_m_s=fl.get_float("i_speed_zone_m_s", d.i_speed_zone_m_s, positive=True),
         )
         fl.done()
         return g
@@ -80,8 +82,11 @@ class PositionController:
         if pid.g.kp > 0.0:
             e_max = self.g.speed_max_m_s * max(pid.g.kd, 1e-9) / pid.g.kp
             ref = pos + max(-e_max, min(e_max, ref - pos))
-        # derivative on the measurement, relative to the feed-forward velocity
-        return pid.update(ref, pos, dt, dy_dt=vel - vel_ref)
+        # Derivative on the measurement, relative to the feed-forward velocity. Integrate only
+        # near steady state (slow relative motion), so a steady disturbance (wind, hover-thrust
+        # error) is trimmed out while a long move does not wind the integrator up.
+        rel = vel - vel_ref
+        return pid.update(ref, pos, dt, dy_dt=rel, integrate=abs(rel) < self.g.i_speed_zone_m_s)
 
     def update(self, state: VehicleState, target: PositionTarget, hover_thrust_norm: float,
                dt: float) -> PilotCommand:
