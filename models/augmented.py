@@ -11,7 +11,7 @@ from __future__ import annotations
 from typing import Any
 
 from models.effects import Effect, effects_from_list
-from models.schema import Fields, check_document
+from models.schema import check_document, open_document
 
 KIND = "augmented"
 SCHEMA_VERSION = 1
@@ -35,12 +35,7 @@ class AugmentedVehicle:
 
     @staticmethod
     def from_dict(doc: dict[str, Any], source: str = "<dict>"):
-        check_document(doc, source, KIND)
-        top = Fields(doc, source)
-        top.get_str("kind")
-        version = top.get_int("schema_version")
-        if version != SCHEMA_VERSION:
-            raise top.error("schema_version", f"is {version}; this version reads {SCHEMA_VERSION}")
+        top = open_document(doc, source, KIND, SCHEMA_VERSION)
         top.get_str("name", "augmented")
         base_doc = top.get_any("base")
         effects = effects_from_list(top.get_any("effects"), source)

@@ -13,7 +13,7 @@ from models import frames, plant
 from models.effects import Effect, EffectSet, effects_from_list
 from models.mixer import allocate
 from models.quad_params import QuadParams
-from models.schema import Fields, check_document
+from models.schema import open_document
 from models.stability import StabilityController, StabilityGains
 from models.vehicle import PilotCommand, VehicleState
 
@@ -104,12 +104,7 @@ class PhysicsVehicle:
 
     @classmethod
     def from_dict(cls, doc: dict[str, Any], source: str = "<dict>") -> "PhysicsVehicle":
-        check_document(doc, source, KIND)
-        top = Fields(doc, source)
-        top.get_str("kind")
-        version = top.get_int("schema_version")
-        if version != SCHEMA_VERSION:
-            raise top.error("schema_version", f"is {version}; this version reads {SCHEMA_VERSION}")
+        top = open_document(doc, source, KIND, SCHEMA_VERSION)
         name = top.get_str("name", "physics")
         params = QuadParams.from_fields(top.get_mapping("params"))
         gains = StabilityGains.from_fields(top.get_mapping("stability"))

@@ -153,3 +153,15 @@ class Fields:
 
 
 _REQUIRED = object()
+
+
+def open_document(doc: Any, source: str, kind: str, schema_version: int) -> Fields:
+    """Check `kind` and `schema_version` of a model/config mapping and return its Fields
+    (with both keys already consumed) for reading the rest."""
+    check_document(doc, source, kind)
+    top = Fields(doc, source)
+    top.get_str("kind")
+    version = top.get_int("schema_version")
+    if version != schema_version:
+        raise top.error("schema_version", f"is {version}; this version reads {schema_version}")
+    return top
