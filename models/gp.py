@@ -21,6 +21,11 @@ from models.schema import Fields, SchemaError
 __all__ = ["ExactGP", "SparseGP", "gp_from_dict", "check_training_data", "SchemaError"]
 
 
+# Hyperparameter search on at most this many points by default: on the benchmark's NARX
+# thrust data, 256 points give the same validation RMSE as all 2000 (tools/bench_gp.py).
+DEFAULT_HYPER_SUBSET = 256
+
+
 class ExactGP(GPBase):
     """Exact GP regression: O(N^3) fit, O(N) mean per point.
 
@@ -31,28 +36,18 @@ class ExactGP(GPBase):
 
     TYPE = "exact"
 
-    def __init__(self, ard: bool = True):
-        super().__init__(ard)
-        self._train: tuple[np.ndarray, np.ndarray] | None = None   # standardised (X, y)
-
     def fit(self, x: Any, y: Any, restarts: int = 3, rng: np.random.Generator | None = None,
-            max_iter: int = 200, hyper_subset: int | None = None,
+            max_iter: int = 200, hyper_subset: int | None = DEFAULT_HYPER_SUBSET,
             theta: Any = None) -> "ExactGP":
-        """Fit on X (N, D), y (N,). `theta` (log space) skips the search and uses it as is.
-        `rng` draws the restarts and the subset (default: a fixed seed, so fits repeat)."""
-        x, y = check_training_data(x, y)
-        rng = rng if rng is not None else np.random.default_rng(0)
-        self.scaler = gk.Standardiser.fit(x, y)
-        xs, ys = self.scaler.x(x), self.scaler.y(y)
-        self._train = (xs, ys)
-        n_w = x.shape[1] if self.ard else 1
-        if theta is not None:
-            theta = np.asarray(theta, dtype=float)
-            if theta.shape != (n_w + 2,):
-                raise ValueError(f"theta must have {n_w + 2} entries, got {theta.shape}")
-            self.theta = theta.copy()
-        else:
-            self.theta = gk.search_exact(xs, ys, n_w, restarts, rng, max_iter, hyper_subset)
+        """Fit on X (N, D), y (N,).
+
+        restarts: L-BFGS-B starts (the first from the data scales, the others random around
+        it), screened on 128 points, the best polished on the hyperparameter subset.
+        hyper_subset: points the hyperparameter search uses (None: all N); the posterior
+        (alpha) always uses all N. theta (log space) skips the search and is used as is.
+        rng draws the restarts and subsets (default: a fixed seed, so fits repeat)."""
+        x, y, xs, ys, rng = self._start_fit(x, y, rng)
+        self.theta = self._initial_hyper(xs, ys, theta, restarts, rng, max_iter, hyper_subset)
         self.inputs = x.copy()
         h = gk.unpack(self.theta, x.shape[1])
         chol = self._factor(xs, h)

@@ -30,6 +30,7 @@ class GPBase:
         self.scaler: gk.Standardiser | None = None
         self.inputs: np.ndarray | None = None    # (N or M, D) raw units
         self.alpha: np.ndarray | None = None     # (N or M,) standardised units
+        self._train: tuple[np.ndarray, np.ndarray] | None = None   # standardised (X, y) of the fit
 
     # -- state ------------------------------------------------------------------
     @property
@@ -62,11 +63,32 @@ class GPBase:
         sw = np.sqrt(h.w)
         self._c = sw / sc.x_scale
         self._muc = sc.x_mean * self._c
-        self._zc = np.ascontiguousarray(self._zs * sw)
+        # column-major: BLAS gemv over an (N, D) matrix with small D is ~2x faster this way
+        self._zc = np.asfortranarray(self._zs * sw)
         self._b = math.log(h.v1) - 0.5 * np.einsum("ij,ij->i", self._zc, self._zc)
         self._alpha_y = self.alpha * sc.y_scale
         self._ym = sc.y_mean
         self._var_cache = None
+
+    # -- fitting helpers ----------------------------------------------------------
+    def _start_fit(self, x: Any, y: Any, rng: np.random.Generator | None):
+        """Check the data, standardise it and keep the standardised copy for the objective."""
+        x, y = check_training_data(x, y)
+        self.scaler = gk.Standardiser.fit(x, y)
+        xs, ys = self.scaler.x(x), self.scaler.y(y)
+        self._train = (xs, ys)
+        return x, y, xs, ys, (rng if rng is not None else np.random.default_rng(0))
+
+    def _initial_hyper(self, xs: np.ndarray, ys: np.ndarray, theta: Any, restarts: int,
+                       rng: np.random.Generator, max_iter: int, subset: int | None) -> np.ndarray:
+        """`theta` as given (checked), else the exact-likelihood search (on `subset` points)."""
+        n_w = xs.shape[1] if self.ard else 1
+        if theta is None:
+            return gk.search_exact(xs, ys, n_w, restarts, rng, max_iter, subset)
+        theta = np.array(theta, dtype=float)
+        if theta.shape != (n_w + 2,):
+            raise ValueError(f"theta must have {n_w + 2} entries, got {theta.shape}")
+        return theta
 
     # -- prediction ---------------------------------------------------------------
     def _as_inputs(self, xs: Any) -> np.ndarray:

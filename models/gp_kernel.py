@@ -24,6 +24,14 @@ LOG_W_BOUNDS = (math.log(1e-6), math.log(1e4))
 LOG_V0_BOUNDS = (math.log(1e-8), math.log(10.0))
 LOG_V1_BOUNDS = (math.log(1e-3), math.log(1e3))
 
+# L-BFGS-B stopping: a relative change of 1e-7 in L (about 1e-4 nats at N of a few hundred)
+# or a projected gradient of 1e-3 nats per log-unit: far below what moves a prediction.
+FTOL = 1e-7
+GTOL = 1e-3
+
+# Points on which restarts are screened before the best start is polished (search_exact).
+SCREEN_POINTS = 128
+
 
 class Hyper(NamedTuple):
     """Kernel hyperparameters in natural units (standardised space)."""
@@ -55,7 +63,10 @@ def sq_dist(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
     sw = np.sqrt(w)
     az = a * sw
     bz = b * sw
-    d = (az * az).sum(1)[:, None] + (bz * bz).sum(1)[None, :] - 2.0 * (az @ bz.T)
+    d = az @ bz.T
+    d *= -2.0
+    d += np.einsum("ij,ij->i", az, az)[:, None]
+    d += np.einsum("ij,ij->i", bz, bz)[None, :]
     np.maximum(d, 0.0, out=d)
     return d
 
@@ -64,8 +75,8 @@ def se(a: np.ndarray, b: np.ndarray, w: np.ndarray, v1: float) -> np.ndarray:
     """Noise-free kernel matrix C(a_p, b_q)."""
     d = sq_dist(a, b, w)
     d *= -0.5
+    d += math.log(v1)           # v1 exp(-d/2) = exp(log v1 - d/2): one pass fewer
     np.exp(d, out=d)
-    d *= v1
     return d
 
 
@@ -108,10 +119,13 @@ def exact_lml(theta: np.ndarray, x: np.ndarray, y: np.ndarray) -> tuple[float, n
     logdet = 2.0 * float(np.sum(np.log(np.diag(chol))))
     value = -0.5 * float(y @ alpha) - 0.5 * logdet - 0.5 * n * LOG_2PI
     # K^-1 from the factor (LAPACK potri: about a third of cho_solve against the identity).
+    # potri fills the lower triangle; the factor's upper triangle is zero, so adding the
+    # transpose and halving the diagonal gives the full symmetric inverse.
     kinv, info = linalg.lapack.dpotri(chol, lower=1)
     if info != 0:
         raise linalg.LinAlgError(f"potri failed (info={info})")
-    kinv = np.tril(kinv) + np.tril(kinv, -1).T
+    kinv += kinv.T
+    kinv.flat[:: n + 1] *= 0.5
     wmat = np.outer(alpha, alpha)
     wmat -= kinv                                # W0 = a a^T - K^-1
     tr_w0 = float(np.trace(wmat))
@@ -160,7 +174,7 @@ def maximise(objective: Callable[[np.ndarray], tuple[float, np.ndarray]], theta0
         start = theta0 if i == 0 else theta0 + rng.normal(0.0, 1.5, theta0.size)
         start = np.clip(start, lo, hi)
         res = minimize(neg, start, jac=True, method="L-BFGS-B", bounds=bnds,
-                       options={"maxiter": max_iter})
+                       options={"maxiter": max_iter, "ftol": FTOL, "gtol": GTOL})
         if np.isfinite(res.fun) and -res.fun > best_v and res.fun < 1e24:
             best_t, best_v = np.asarray(res.x, dtype=float), -float(res.fun)
     return best_t, best_v
@@ -189,11 +203,21 @@ class Standardiser(NamedTuple):
 
 
 def search_exact(xs: np.ndarray, ys: np.ndarray, n_w: int, restarts: int, rng: np.random.Generator,
-                 max_iter: int, subset: int | None) -> np.ndarray:
-    """theta maximising the exact marginal likelihood of (xs, ys), or of a random subset of
-    `subset` points of it when there are more (standardised data)."""
+                 max_iter: int, subset: int | None, screen: int = SCREEN_POINTS) -> np.ndarray:
+    """theta maximising the exact marginal likelihood of (xs, ys) (standardised data), or of
+    a random subset of `subset` points of it when there are more.
+
+    Restarts are screened cheaply: all of them run on a random `screen`-point part of that
+    subset, and only the best is polished on the whole subset (one more L-BFGS-B run, which
+    starts near the optimum and so takes few steps)."""
     if subset is not None and xs.shape[0] > subset:
         idx = np.sort(rng.choice(xs.shape[0], subset, replace=False))
         xs, ys = xs[idx], ys[idx]
-    theta, _ = maximise(lambda t: exact_lml(t, xs, ys), initial_theta(xs, n_w), restarts, rng, max_iter)
+    theta0 = initial_theta(xs, n_w)
+    if restarts > 1 and xs.shape[0] > screen:
+        part = np.sort(rng.choice(xs.shape[0], screen, replace=False))
+        xp, yp = xs[part], ys[part]
+        theta0, _ = maximise(lambda t: exact_lml(t, xp, yp), theta0, restarts, rng, max_iter)
+        restarts = 1
+    theta, _ = maximise(lambda t: exact_lml(t, xs, ys), theta0, restarts, rng, max_iter)
     return theta

@@ -19,7 +19,7 @@ import numpy as np
 from scipy import linalg
 
 from models import gp_kernel as gk
-from models.gp_base import GPBase, check_training_data, float_matrix
+from models.gp_base import GPBase, float_matrix
 from models.schema import Fields
 
 METHODS = ("fitc", "vfe")
@@ -158,28 +158,16 @@ class SparseGP(GPBase):
         self.n_inducing = int(n_inducing)
         self.method = method
         self._b_matrix: np.ndarray | None = None
-        self._train: tuple[np.ndarray, np.ndarray] | None = None
 
     def fit(self, x: Any, y: Any, restarts: int = 3, rng: np.random.Generator | None = None,
-            max_iter: int = 200, hyper_subset: int | None = 1000, theta: Any = None,
+            max_iter: int = 200, hyper_subset: int | None = 512, theta: Any = None,
             hyper: str = "subset", inducing_inputs: Any = None) -> "SparseGP":
         """Fit on X (N, D), y (N,). `theta` fixes the hyperparameters (log space);
         `inducing_inputs` (M, D, raw units) fixes Z; with M >= N and no Z given, Z = X."""
-        x, y = check_training_data(x, y)
         if hyper not in ("subset", "sparse"):
             raise ValueError(f"hyper must be 'subset' or 'sparse', got {hyper!r}")
-        rng = rng if rng is not None else np.random.default_rng(0)
-        self.scaler = gk.Standardiser.fit(x, y)
-        xs, ys = self.scaler.x(x), self.scaler.y(y)
-        self._train = (xs, ys)
-        n_w = x.shape[1] if self.ard else 1
-        if theta is not None:
-            theta = np.asarray(theta, dtype=float)
-            if theta.shape != (n_w + 2,):
-                raise ValueError(f"theta must have {n_w + 2} entries, got {theta.shape}")
-        else:
-            theta = gk.search_exact(xs, ys, n_w, restarts, rng, max_iter, hyper_subset)
-        self.theta = theta.copy()
+        x, y, xs, ys, rng = self._start_fit(x, y, rng)
+        self.theta = theta = self._initial_hyper(xs, ys, theta, restarts, rng, max_iter, hyper_subset)
         if inducing_inputs is not None:
             z_raw = np.array(inducing_inputs, dtype=float).reshape(-1, x.shape[1])
         elif self.n_inducing >= x.shape[0]:
