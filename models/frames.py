@@ -374,3 +374,87 @@ def enu_to_ned_array(v: np.ndarray) -> np.ndarray:
 
 def wrap_pi_array(a: np.ndarray) -> np.ndarray:
     return (np.asarray(a, dtype=float) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+# ---------------------------------------------------------------- source conventions -> NED/FRD
+# Readers name a source's axes with these strings; the functions below are the only place
+# they turn into sign flips and permutations. World: "ned", "nwu", "enu"; body: "frd", "flu".
+
+WORLD_FRAMES = ("ned", "nwu", "enu")
+BODY_FRAMES = ("frd", "flu")
+
+
+def quat_mul_array(q: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Hamilton product on (..., 4) arrays (broadcasting)."""
+    q, r = np.asarray(q, dtype=float), np.asarray(r, dtype=float)
+    w1, x1, y1, z1 = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    w2, x2, y2, z2 = r[..., 0], r[..., 1], r[..., 2], r[..., 3]
+    return np.stack(
+        [
+            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+        ],
+        axis=-1,
+    )
+
+
+def _check_frames(world: str | None, body: str | None) -> None:
+    if world is not None and world not in WORLD_FRAMES:
+        raise ValueError(f"unknown world frame {world!r}; known: {', '.join(WORLD_FRAMES)}")
+    if body is not None and body not in BODY_FRAMES:
+        raise ValueError(f"unknown body frame {body!r}; known: {', '.join(BODY_FRAMES)}")
+
+
+def world_vec_to_ned_array(v: np.ndarray, world: str) -> np.ndarray:
+    """(..., 3) world-frame vectors (position, velocity, acceleration) -> NED."""
+    _check_frames(world, None)
+    if world == "nwu":
+        return flip_yz_array(v)
+    if world == "enu":
+        return enu_to_ned_array(v)
+    return np.array(v, dtype=float, copy=True)
+
+
+def body_vec_to_frd_array(v: np.ndarray, body: str) -> np.ndarray:
+    """(..., 3) body-frame vectors (rates, specific force) -> FRD."""
+    _check_frames(None, body)
+    return flip_yz_array(v) if body == "flu" else np.array(v, dtype=float, copy=True)
+
+
+def world_up_sign(world: str) -> float:
+    """-1 for z-up worlds: a rate about world z (Euler yaw rate) changes sign in NED."""
+    _check_frames(world, None)
+    return 1.0 if world == "ned" else -1.0
+
+
+_Q_WORLD_TO_NED = {"ned": QUAT_IDENTITY, "nwu": _Q_NWU_TO_NED, "enu": _Q_ENU_TO_NED}
+_Q_BODY_TO_FRD = {"frd": QUAT_IDENTITY, "flu": _Q_FLU_TO_FRD}
+
+
+def quat_to_ned_frd_array(q_wxyz: np.ndarray, world: str, body: str) -> np.ndarray:
+    """(..., 4) attitude quaternions of a `body` body in a `world` world -> FRD in NED."""
+    _check_frames(world, body)
+    a = np.asarray(_Q_WORLD_TO_NED[world])
+    b = np.asarray(quat_conj(_Q_BODY_TO_FRD[body]))
+    return quat_mul_array(quat_mul_array(a, q_wxyz), b)
+
+
+def euler_to_ned_frd_array(euler_rad: np.ndarray, world: str, body: str) -> np.ndarray:
+    """(..., 3) ZYX Euler angles measured in (world, body) -> ZYX Euler of FRD in NED.
+
+    Roll and pitch of the result do not depend on the source yaw (every supported world has
+    a vertical z axis), so attitude references without a yaw can pass yaw = 0.
+    """
+    q = quat_to_ned_frd_array(quat_from_euler_array(euler_rad), world, body)
+    return euler_from_quat_array(q)
+
+
+def euler_rates_from_body_rates_array(euler_rad: np.ndarray, omega_rad_s: np.ndarray) -> np.ndarray:
+    """(..., 3) Euler angles and body rates -> (..., 3) Θ̇ = T(Θ) ω_B (thesis eq. 3)."""
+    e, w = np.asarray(euler_rad, dtype=float), np.asarray(omega_rad_s, dtype=float)
+    sf, cf = np.sin(e[..., 0]), np.cos(e[..., 0])
+    ct, tt = np.cos(e[..., 1]), np.tan(e[..., 1])
+    p, q, r = w[..., 0], w[..., 1], w[..., 2]
+    return np.stack([p + sf * tt * q + cf * tt * r, cf * q - sf * r, (sf * q + cf * r) / ct], axis=-1)
