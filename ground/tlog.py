@@ -17,7 +17,9 @@ _STAMP = struct.Struct(">Q")
 class TlogWriter:
     """Appends packets; flushes to the OS at least every `flush_interval_s` of log time.
 
-    Opening refuses to overwrite an existing file unless overwrite=True.
+    Opening refuses to overwrite an existing file unless overwrite=True. A live recorder
+    also calls `tick(now_us)` while idle, so the last packets before a quiet spell (or a
+    SIGKILL) reach the OS within the interval even when no further packet arrives.
     """
 
     def __init__(self, path: str | Path, overwrite: bool = False, flush_interval_s: float = 0.05):
@@ -31,17 +33,24 @@ class TlogWriter:
         self._last_flush_us: int | None = None
         self.packets = 0
         self.bytes = 0
+        self._pending = False
 
     def write(self, time_us: int, packet: bytes) -> None:
         self._f.write(_STAMP.pack(int(time_us)) + packet)
         self.packets += 1
         self.bytes += 8 + len(packet)
-        if self._last_flush_us is None or time_us - self._last_flush_us >= self._flush_us:
+        self._pending = True
+        self.tick(time_us)
+
+    def tick(self, time_us: int) -> None:
+        """Flush if data is waiting and the last flush is at least the interval old."""
+        if self._pending and (self._last_flush_us is None or time_us - self._last_flush_us >= self._flush_us):
             self.flush()
             self._last_flush_us = time_us
 
     def flush(self) -> None:
         self._f.flush()
+        self._pending = False
 
     def close(self) -> None:
         if not self._f.closed:

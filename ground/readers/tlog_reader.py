@@ -1,0 +1,229 @@
+"""MAVLink telemetry log (.tlog) -> FlightLog, for any vehicle (ArduPilot, PX4, ours).
+
+Messages used (first listed wins when several carry the same signal):
+- attitude: ATTITUDE, else ATTITUDE_QUATERNION (q -> ZYX Euler); rates from either, else IMU gyro;
+- position/velocity: LOCAL_POSITION_NED, else GLOBAL_POSITION_INT (geodetic -> NED about the
+  first fix, through models.frames);
+- accelerometer (specific force, FRD): HIGHRES_IMU (m/s²), else SCALED_IMU, else RAW_IMU
+  (both mG and mrad/s, ArduPilot's scaling for RAW_IMU); IMU instance 0 only;
+- commands: ATTITUDE_TARGET (the controller's own attitude reference, body yaw rate and
+  thrust 0..1, honouring its type_mask), else RC_CHANNELS through a stick map, else
+  MANUAL_CONTROL addressed to the vehicle through the same stick map;
+- modes and armed state: the vehicle's HEARTBEAT (mode names from pymavlink);
+- airborne: EXTENDED_SYS_STATE landed_state (in air, taking off, landing).
+
+Time base: the vehicle's own clock (time_boot_ms / time_usec) where the message carries it,
+so receive jitter does not enter identification; messages without a clock (MANUAL_CONTROL,
+HEARTBEAT) are placed by their receive time minus the median receive-minus-vehicle offset.
+Without any vehicle clock, receive time since the first record is used.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+from pymavlink import mavutil
+
+from ground.flightlog import FlightLog
+from ground.readers import common
+from ground.readers.sticks import AXES, StickMap
+from ground.readers.tlog_scan import TlogIndex, decode, message_id, scan
+from models import frames
+
+MAV_TYPE_GCS = 6
+MAV_AUTOPILOT_INVALID = 8
+ARMED_FLAG = 128
+IN_AIR_STATES = (2, 3, 4)  # MAV_LANDED_STATE_IN_AIR, _TAKEOFF, _LANDING
+COMMAND_SOURCES = ("auto", "attitude_target", "rc", "manual_control")
+
+# MAVLink clock field of each message type we read: (field, seconds per count)
+_CLOCK = {"ATTITUDE": ("time_boot_ms", 1e-3), "ATTITUDE_QUATERNION": ("time_boot_ms", 1e-3),
+          "LOCAL_POSITION_NED": ("time_boot_ms", 1e-3), "GLOBAL_POSITION_INT": ("time_boot_ms", 1e-3),
+          "HIGHRES_IMU": ("time_usec", 1e-6), "SCALED_IMU": ("time_boot_ms", 1e-3),
+          "RAW_IMU": ("time_usec", 1e-6), "ATTITUDE_TARGET": ("time_boot_ms", 1e-3),
+          "RC_CHANNELS": ("time_boot_ms", 1e-3)}
+
+
+def vehicle_system(index: TlogIndex) -> int | None:
+    """The vehicle's system id: most heartbeats from a non-GCS autopilot, else most ATTITUDE."""
+    _, sys_, hb = decode(index, "HEARTBEAT")
+    if hb.size:
+        ok = (hb["type"] != MAV_TYPE_GCS) & (hb["autopilot"] != MAV_AUTOPILOT_INVALID)
+        if ok.any():
+            vals, counts = np.unique(sys_[ok], return_counts=True)
+            return int(vals[np.argmax(counts)])
+    att = index.sysid[index.msgid == message_id("ATTITUDE")]
+    if att.size:
+        vals, counts = np.unique(att, return_counts=True)
+        return int(vals[np.argmax(counts)])
+    return None
+
+
+class _Clock:
+    """Receive time -> vehicle time via the offset measured on a reference message.
+
+    Receive stamps are Unix µs (~1.7e15): they are made relative to the first record in
+    integers first, so no float rounding (~0.2 µs at that magnitude) enters the times.
+    """
+
+    def __init__(self, index: TlogIndex, sysid: int | None):
+        self.t0_us = int(index.t_us[0]) if len(index) else 0
+        self.offset_s: float | None = None
+        self.reference: str | None = None
+        for name in ("ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "HIGHRES_IMU", "SCALED_IMU"):
+            t_us, _, f = decode(index, name, sysid)
+            if f.size >= 1:
+                fld, scale = _CLOCK[name]
+                vt = f[fld].astype(float) * scale
+                if np.all(np.diff(vt) >= 0):  # no reboot inside the log
+                    self.offset_s = float(np.median(self._rel(t_us) - vt))
+                    self.reference = name
+                break
+        self.base = "vehicle clock" if self.offset_s is not None else "receive time"
+
+    def _rel(self, t_us: np.ndarray) -> np.ndarray:
+        return (t_us.astype(np.int64) - self.t0_us).astype(float) * 1e-6
+
+    def receive(self, t_us: np.ndarray) -> np.ndarray:
+        return self._rel(t_us) - (self.offset_s or 0.0)
+
+    def times(self, name: str, t_us: np.ndarray, f: np.ndarray) -> np.ndarray:
+        recv = self.receive(t_us)
+        if self.offset_s is None or name not in _CLOCK:
+            return recv
+        fld, scale = _CLOCK[name]
+        vt = f[fld].astype(float) * scale
+        # a message on another clock (e.g. Unix µs) or a reboot: fall back to receive time
+        if vt.size and (np.median(np.abs(vt - recv)) > 1.0 or np.any(np.diff(vt) < 0)):
+            return recv
+        return vt
+
+
+def read_tlog(path: str | Path, stick_map: StickMap | None = None, commands: str = "auto",
+              system_id: int | None = None) -> FlightLog:
+    if commands not in COMMAND_SOURCES:
+        raise ValueError(f"commands must be one of {COMMAND_SOURCES}, got {commands!r}")
+    index = scan(path)
+    sysid = system_id if system_id is not None else vehicle_system(index)
+    clock = _Clock(index, sysid)
+    sticks = stick_map or StickMap()
+    b = common.SeriesBuilder()
+    used: dict[str, int] = {}
+
+    def get(name: str, sys_filter: bool = True):
+        t_us, _, f = decode(index, name, sysid if sys_filter else None)
+        if f.size:
+            used[name] = int(f.size)
+        return (clock.times(name, t_us, f) if f.size else np.zeros(0)), f
+
+    t, f = get("ATTITUDE")
+    if f.size:
+        for sig, fld in (("roll_rad", "roll"), ("pitch_rad", "pitch"), ("yaw_rad", "yaw"),
+                         ("p_rad_s", "rollspeed"), ("q_rad_s", "pitchspeed"), ("r_rad_s", "yawspeed")):
+            b.put(sig, t, f[fld], f"ATTITUDE.{fld}")
+    t, f = get("ATTITUDE_QUATERNION")
+    if f.size:
+        q = np.stack([f["q1"], f["q2"], f["q3"], f["q4"]], axis=-1).astype(float)
+        e = frames.euler_from_quat_array(q)
+        for k, sig in enumerate(common.EULER):
+            b.put(sig, t, e[:, k], "ATTITUDE_QUATERNION.q")
+        for sig, fld in (("p_rad_s", "rollspeed"), ("q_rad_s", "pitchspeed"), ("r_rad_s", "yawspeed")):
+            b.put(sig, t, f[fld], f"ATTITUDE_QUATERNION.{fld}")
+    t, f = get("LOCAL_POSITION_NED")
+    if f.size:
+        for sig, fld in (("x_ned_m", "x"), ("y_ned_m", "y"), ("z_ned_m", "z"),
+                         ("vx_ned_m_s", "vx"), ("vy_ned_m_s", "vy"), ("vz_ned_m_s", "vz")):
+            b.put(sig, t, f[fld], f"LOCAL_POSITION_NED.{fld}")
+    t, f = get("GLOBAL_POSITION_INT")
+    if f.size:
+        fix = (f["lat"] != 0) | (f["lon"] != 0)
+        if fix.any():
+            lat, lon, alt = f["lat"][fix] * 1e-7, f["lon"][fix] * 1e-7, f["alt"][fix] * 1e-3
+            home = (float(lat[0]), float(lon[0]), float(alt[0]))
+            ned = np.array([frames.geodetic_to_ned(a, o, h, home) for a, o, h in zip(lat, lon, alt)])
+            for k, sig in enumerate(("x_ned_m", "y_ned_m", "z_ned_m")):
+                b.put(sig, t[fix], ned[:, k], "GLOBAL_POSITION_INT.lat/lon/alt (about the first fix)")
+        for sig, fld in (("vx_ned_m_s", "vx"), ("vy_ned_m_s", "vy"), ("vz_ned_m_s", "vz")):
+            b.put(sig, t, f[fld] * 0.01, f"GLOBAL_POSITION_INT.{fld}")
+    _imu(b, get)
+    _commands(b, get, sticks, commands, sysid)
+    common.derive_yaw_rate(b)
+
+    segments, t_end = [], float(clock.receive(index.t_us[-1:])[0]) if len(index) else 0.0
+    t, hb = get("HEARTBEAT")
+    if hb.size:
+        ok = (hb["type"] != MAV_TYPE_GCS) & (hb["autopilot"] != MAV_AUTOPILOT_INVALID)
+        t, hb = t[ok], hb[ok]
+        modes = [mode_name(h) for h in hb]
+        segments = common.segments_from_samples(t, modes, list(hb["base_mode"] & ARMED_FLAG > 0), t_end)
+    meta = {"source": str(path), "reader": "tlog", "vehicle_system_id": sysid, "time_base": clock.base,
+            "messages": {index.names()[int(m)]: int(c) for m, c in zip(*np.unique(index.msgid, return_counts=True))},
+            "messages_used": used, "truncated_bytes": index.truncated_bytes,
+            "skipped_bytes": index.skipped_bytes, "bad_crc": {str(k): v for k, v in index.bad_crc.items()}}
+    if hb.size:
+        meta["autopilot"] = int(hb["autopilot"][0])
+        meta["vehicle_type"] = int(hb["type"][0])
+    if any(s.startswith(("RC_CHANNELS", "MANUAL_CONTROL")) for s in b.sources.values()):
+        meta["stick_map"] = sticks.describe()
+    t, es = get("EXTENDED_SYS_STATE")
+    if es.size:
+        meta["airborne_intervals_s"] = [list(iv) for iv in
+                                        common.intervals_from_mask(t, np.isin(es["landed_state"], IN_AIR_STATES))]
+    return common.finish(b, segments, meta)
+
+
+def mode_name(hb_record) -> str:
+    """pymavlink's mode string for one HEARTBEAT record (ArduPilot and PX4 names)."""
+    msg = SimpleNamespace(autopilot=int(hb_record["autopilot"]), type=int(hb_record["type"]),
+                          base_mode=int(hb_record["base_mode"]), custom_mode=int(hb_record["custom_mode"]),
+                          get_type=lambda: "HEARTBEAT")
+    return mavutil.mode_string_v10(msg)
+
+
+def _imu(b: common.SeriesBuilder, get) -> None:
+    for name, acc_scale, gyro_scale in (("HIGHRES_IMU", 1.0, 1.0), ("SCALED_IMU", 9.80665e-3, 1e-3),
+                                        ("RAW_IMU", 9.80665e-3, 1e-3)):
+        t, f = get(name)
+        if not f.size:
+            continue
+        if "id" in f.dtype.names:
+            first = f["id"] == 0
+            t, f = t[first], f[first]
+        for sig, fld in (("fx_frd_m_s2", "xacc"), ("fy_frd_m_s2", "yacc"), ("fz_frd_m_s2", "zacc")):
+            b.put(sig, t, f[fld] * acc_scale, f"{name}.{fld}")
+        for sig, fld in (("p_rad_s", "xgyro"), ("q_rad_s", "ygyro"), ("r_rad_s", "zgyro")):
+            b.put(sig, t, f[fld] * gyro_scale, f"{name}.{fld}")
+
+
+def _commands(b: common.SeriesBuilder, get, sticks: StickMap, which: str, sysid: int | None) -> None:
+    if which in ("auto", "attitude_target"):
+        t, f = get("ATTITUDE_TARGET")
+        if f.size:
+            mask = f["type_mask"].astype(int)
+            q = f["q"].astype(float)
+            att = ((mask & 128) == 0) & (np.linalg.norm(q, axis=-1) > 0.5)
+            e = frames.euler_from_quat_array(q[att]) if att.any() else np.zeros((0, 3))
+            b.put("roll_ref_rad", t[att], e[:, 0], "ATTITUDE_TARGET.q")
+            b.put("pitch_ref_rad", t[att], e[:, 1], "ATTITUDE_TARGET.q")
+            yr = (mask & 4) == 0
+            b.put("yaw_rate_ref_rad_s", t[yr], f["body_yaw_rate"][yr], "ATTITUDE_TARGET.body_yaw_rate")
+            th = (mask & 64) == 0
+            b.put("thrust_ref_norm", t[th], f["thrust"][th], "ATTITUDE_TARGET.thrust")
+    signal = {"roll": "roll_ref_rad", "pitch": "pitch_ref_rad", "throttle": "thrust_ref_norm",
+              "yaw": "yaw_rate_ref_rad_s"}
+    if which in ("auto", "rc"):
+        t, f = get("RC_CHANNELS")
+        if f.size:
+            for axis in AXES:
+                ch = f"chan{sticks.channel(axis)}_raw"
+                b.put(signal[axis], t, sticks.from_pwm(axis, f[ch]), f"RC_CHANNELS.{ch} (stick map)")
+    if which in ("auto", "manual_control"):
+        t, f = get("MANUAL_CONTROL", sys_filter=False)  # sent by the GCS, addressed to the vehicle
+        if f.size:
+            to_vehicle = f["target"] == sysid if sysid is not None else np.ones(f.size, bool)
+            t, f = t[to_vehicle], f[to_vehicle]
+            for axis, fld in (("roll", "y"), ("pitch", "x"), ("throttle", "z"), ("yaw", "r")):
+                b.put(signal[axis], t, sticks.from_manual_control(axis, f[fld]),
+                      f"MANUAL_CONTROL.{fld} (stick map)")
