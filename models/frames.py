@@ -458,3 +458,14 @@ def euler_rates_from_body_rates_array(euler_rad: np.ndarray, omega_rad_s: np.nda
     ct, tt = np.cos(e[..., 1]), np.tan(e[..., 1])
     p, q, r = w[..., 0], w[..., 1], w[..., 2]
     return np.stack([p + sf * tt * q + cf * tt * r, cf * q - sf * r, (sf * q + cf * r) / ct], axis=-1)
+
+
+def accel_ned_from_specific_force_array(euler_rad: np.ndarray, f_frd_m_s2: np.ndarray,
+                                        g_m_s2: float = 9.80665) -> np.ndarray:
+    """Kinematic acceleration in NED from an accelerometer: a = R(Θ) f + (0, 0, g).
+
+    The accelerometer measures specific force f = Rᵀ (a − g_ned) in FRD, ≈ (0, 0, −g) at rest.
+    """
+    a = np.einsum("...ij,...j->...i", rot_from_euler_array(euler_rad), np.asarray(f_frd_m_s2, dtype=float))
+    a[..., 2] += g_m_s2
+    return a
