@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import gzip
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -31,34 +32,39 @@ def sniff_delimiter(header: str) -> str:
     return best if counts[best] > 0 else ","
 
 
-def read_header(path: str | Path) -> list[str]:
-    """Column names of a table (reads only up to the header line)."""
+def read_header(path: str | Path, is_header: Callable[[list[str]], bool] | None = None) -> list[str]:
+    """Column names of a table (reads only up to the header line; see read_table)."""
     path = Path(path)
     with open(path, "rb") as fb:
         magic = fb.read(2)
     opener = gzip.open if magic == b"\x1f\x8b" else open
     with opener(path, "rt", encoding="utf-8-sig", errors="replace") as f:
         for line in f:
-            if line.strip() and not line.lstrip().startswith("#"):
-                return [h.strip().strip('"') for h in line.rstrip("\r\n").split(sniff_delimiter(line))]
+            line = line.rstrip("\r\n")
+            if line.strip() and not line.lstrip().startswith("#") and (is_header is None or is_header(_cells(line))):
+                return _cells(line)
     raise TableError(f"{path}: no header line")
 
 
-def read_table(path: str | Path, columns: list[str] | None = None) -> tuple[list[str], dict[str, np.ndarray]]:
+def read_table(path: str | Path, columns: list[str] | None = None,
+               is_header: Callable[[list[str]], bool] | None = None) -> tuple[list[str], dict[str, np.ndarray]]:
     """(header, {column: float array}) for the named columns (all when None).
 
-    A column whose cells are not numbers raises TableError naming it; rows shorter than the
-    header (a truncated last line) are dropped.
+    The header is the first line that is not blank or a '#' comment, or, with `is_header`,
+    the first line whose cells it accepts (exports such as Qualisys TSV put metadata lines
+    first). A column whose cells are not numbers raises TableError naming it; rows shorter
+    than the header (a truncated last line) are dropped.
     """
     text = open_text(path)
     lines = text.splitlines()
     i = 0
-    while i < len(lines) and (not lines[i].strip() or lines[i].lstrip().startswith("#")):
+    while i < len(lines) and (not lines[i].strip() or lines[i].lstrip().startswith("#") or
+                              (is_header is not None and not is_header(_cells(lines[i])))):
         i += 1
     if i == len(lines):
         raise TableError(f"{path}: no header line")
     delim = sniff_delimiter(lines[i])
-    header = [h.strip().strip('"') for h in lines[i].split(delim)]
+    header = _cells(lines[i])
     rows = [ln.split(delim) for ln in lines[i + 1:] if ln.strip()]
     rows = [r for r in rows if len(r) >= len(header)]
     wanted = header if columns is None else columns
@@ -75,6 +81,10 @@ def read_table(path: str | Path, columns: list[str] | None = None) -> tuple[list
             bad = next(c for c in cells if not _is_number(c))
             raise TableError(f"{path}: column {name!r} holds a non-number ({bad!r})") from None
     return header, out
+
+
+def _cells(line: str) -> list[str]:
+    return [h.strip().strip('"') for h in line.split(sniff_delimiter(line))]
 
 
 def _is_number(s: str) -> bool:
