@@ -60,6 +60,7 @@ class ColumnMap:
     body: str
     columns: tuple[ColumnSpec, ...]
     mode_column: str | None
+    mode_text: bool  # the mode column holds names, not codes
     mode_names: dict[int, str]
     mode_constant: str | None
     armed_column: str | None
@@ -109,6 +110,7 @@ def parse_column_map(doc: dict[str, Any], source: str) -> ColumnMap:
     if dup:
         raise SchemaError(f"{source}: signal {dup[0]!r} is mapped from more than one column")
     mode_col = mode_const = None
+    mode_text = False
     names: dict[int, str] = {}
     if f.has("modes"):
         m = f.get_mapping("modes")
@@ -116,6 +118,7 @@ def parse_column_map(doc: dict[str, Any], source: str) -> ColumnMap:
             mode_const = m.get_str("constant")
         else:
             mode_col = m.get_str("column")
+            mode_text = m.get_bool("text", False)
             raw = m.get_any("names", {})
             if not isinstance(raw, dict) or not all(isinstance(k, int) and isinstance(v, str) for k, v in raw.items()):
                 raise m.error("names", "must map integer codes to mode names")
@@ -136,7 +139,7 @@ def parse_column_map(doc: dict[str, Any], source: str) -> ColumnMap:
         a.done()
     f.done()
     return ColumnMap(source, description, tuple(match), time_col, time_factor, world, body, tuple(specs),
-                     mode_col, names, mode_const, armed_col, armed_vals, armed_const,
+                     mode_col, mode_text, names, mode_const, armed_col, armed_vals, armed_const,
                      air_col, air_vals, air_sig, air_above)
 
 
@@ -244,7 +247,8 @@ def read_csv(path: str | Path, column_map: str | Path | dict | ColumnMap | None 
     if cmap.time_column not in header:
         raise SchemaError(f"{path}: no time column {cmap.time_column!r} (map {cmap.source})")
     absent = [c for c in cmap.needed_columns if c not in header]
-    _, cols = read_table(path, [c for c in cmap.needed_columns if c in header])
+    text = (cmap.mode_column,) if cmap.mode_text else ()
+    _, cols = read_table(path, [c for c in cmap.needed_columns if c in header], text_columns=text)
     for c in absent:  # a mapped column the file lacks is a missing signal, reported as such
         cols[c] = np.full(cols[cmap.time_column].shape, np.nan)
     t = cols[cmap.time_column] * cmap.time_factor
@@ -273,7 +277,8 @@ def read_csv(path: str | Path, column_map: str | Path | dict | ColumnMap | None 
                 else frames.body_vec_to_frd_array(v, frame))
         for k, g in enumerate(group):
             if np.isfinite(conv[:, k]).any():
-                b.put(g, t, conv[:, k], f"{Path(path).name}:{_source_of(g, by_signal, group)}")
+                mixed = group if frame == "enu" else ()  # only ENU mixes components
+                b.put(g, t, conv[:, k], f"{Path(path).name}:{_source_of(g, by_signal, mixed)} ({frame})")
         done.update(group)
     _put_angles(b, path, t, raw, by_signal, common.EULER)
     _put_angles(b, path, t, raw, by_signal, ("roll_ref_rad", "pitch_ref_rad", None))
@@ -320,7 +325,10 @@ def _put_angles(b: common.SeriesBuilder, path, t, raw, by_signal, names) -> None
 def _segments(cmap: ColumnMap, t: np.ndarray, cols: dict[str, np.ndarray]) -> list:
     if cmap.mode_column is None and cmap.mode_constant is None:
         return []
-    if cmap.mode_column:
+    if cmap.mode_text:
+        labels = cols[cmap.mode_column]
+        code = np.array([0.0 if isinstance(x, str) and x else np.nan for x in labels])
+    elif cmap.mode_column:
         code = cols[cmap.mode_column]
     else:
         code = np.zeros_like(t)
@@ -330,7 +338,9 @@ def _segments(cmap: ColumnMap, t: np.ndarray, cols: dict[str, np.ndarray]) -> li
         arm = np.full(t.shape, 1.0 if cmap.armed_constant in (None, True) else 0.0)
     ok = np.isfinite(t) & np.isfinite(code) & np.isfinite(arm)
     tt, code, arm = t[ok], code[ok], arm[ok]
-    if cmap.mode_column:
+    if cmap.mode_text:
+        modes = list(labels[ok])
+    elif cmap.mode_column:
         modes = [cmap.mode_names.get(int(c), f"MODE_{int(c)}") for c in code]
     else:
         modes = [cmap.mode_constant] * len(tt)
@@ -341,6 +351,8 @@ def _segments(cmap: ColumnMap, t: np.ndarray, cols: dict[str, np.ndarray]) -> li
 def _airborne(cmap: ColumnMap, t, cols, b: common.SeriesBuilder) -> list[list[float]] | None:
     if cmap.airborne_column:
         c = cols[cmap.airborne_column]
+        if not np.isfinite(c).any():
+            return None  # column present but empty: airborne state unknown, not "never"
         return [list(iv) for iv in common.intervals_from_mask(t, np.isin(c, cmap.airborne_values))]
     if cmap.airborne_signal:
         s = b.series().get(cmap.airborne_signal)

@@ -47,13 +47,14 @@ def read_header(path: str | Path, is_header: Callable[[list[str]], bool] | None 
 
 
 def read_table(path: str | Path, columns: list[str] | None = None,
-               is_header: Callable[[list[str]], bool] | None = None) -> tuple[list[str], dict[str, np.ndarray]]:
+               is_header: Callable[[list[str]], bool] | None = None,
+               text_columns: tuple[str, ...] = ()) -> tuple[list[str], dict[str, np.ndarray]]:
     """(header, {column: float array}) for the named columns (all when None).
 
     The header is the first line that is not blank or a '#' comment, or, with `is_header`,
     the first line whose cells it accepts (exports such as Qualisys TSV put metadata lines
     first). A column whose cells are not numbers raises TableError naming it; rows shorter
-    than the header (a truncated last line) are dropped.
+    than the header (a truncated last line) are dropped. `text_columns` come back as strings.
     """
     text = open_text(path)
     lines = text.splitlines()
@@ -74,6 +75,9 @@ def read_table(path: str | Path, columns: list[str] | None = None,
     out: dict[str, np.ndarray] = {}
     for name in wanted:
         j = header.index(name)
+        if name in text_columns:
+            out[name] = np.array([r[j].strip().strip('"') for r in rows], dtype=object)
+            continue
         cells = np.array([r[j].strip().strip('"') or "nan" for r in rows], dtype=object)
         try:
             out[name] = cells.astype(float) if cells.size else np.zeros(0)
