@@ -41,6 +41,14 @@ class TlogIndex:
     truncated_bytes: int = 0  # size of an incomplete last record (0 if none)
     skipped_bytes: int = 0  # bytes skipped while resynchronising
     bad_crc: dict[int, int] = field(default_factory=dict)  # msgid -> packets dropped
+    _decoded: dict = field(default_factory=dict, repr=False)  # (name, sysid) -> decode result
+    _padded: np.ndarray | None = field(default=None, repr=False)
+
+    def padded(self) -> np.ndarray:
+        """The file as uint8 with a zero tail, so gathers past a short last packet stay in bounds."""
+        if self._padded is None:
+            self._padded = np.concatenate([np.frombuffer(self.data, np.uint8), np.zeros(600, np.uint8)])
+        return self._padded
 
     def __len__(self) -> int:
         return int(self.t_us.size)
@@ -59,57 +67,52 @@ def message_id(name: str) -> int:
 
 
 def scan(path: str | Path) -> TlogIndex:
-    """Index every record of a tlog (see module doc for what is tolerated)."""
+    """Index every record of a tlog (see module doc for what is tolerated).
+
+    The loop only follows the chain of record lengths; everything else (stamps, ids) is
+    gathered afterwards with numpy from the record offsets.
+    """
     data = Path(path).read_bytes()
     n = len(data)
-    t_l, s_l, mg_l, ln_l, id_l, sy_l, co_l = [], [], [], [], [], [], []
+    starts: list[int] = []
+    append = starts.append
     pos, skipped, truncated = 0, 0, 0
-    unpack = _STAMP.unpack_from
     while pos + 9 <= n:
         magic = data[pos + 8]
-        if magic == 0xFD:
-            if pos + 20 > n:
-                truncated = n - pos
-                break
-            ln = data[pos + 9]
-            end = pos + 8 + 12 + ln + (13 if data[pos + 10] & 1 else 0)
-            if end > n:
-                truncated = n - pos
-                break
-            t = unpack(data, pos)[0]
-            if t > _MAX_STAMP_US:
-                pos += 1
-                skipped += 1
-                continue
-            t_l.append(t); s_l.append(pos + 8); mg_l.append(0xFD); ln_l.append(ln)
-            id_l.append(data[pos + 15] | data[pos + 16] << 8 | data[pos + 17] << 16)
-            sy_l.append(data[pos + 13]); co_l.append(data[pos + 14])
-            pos = end
-        elif magic == 0xFE:
-            if pos + 16 > n:
-                truncated = n - pos
-                break
-            ln = data[pos + 9]
-            end = pos + 8 + 8 + ln
-            if end > n:
-                truncated = n - pos
-                break
-            t = unpack(data, pos)[0]
-            if t > _MAX_STAMP_US:
-                pos += 1
-                skipped += 1
-                continue
-            t_l.append(t); s_l.append(pos + 8); mg_l.append(0xFE); ln_l.append(ln)
-            id_l.append(data[pos + 13]); sy_l.append(data[pos + 11]); co_l.append(data[pos + 12])
-            pos = end
+        if magic == 0xFD:  # stamp, magic, 9 header bytes, payload, 2 CRC, optional 13 signature
+            end = pos + 20 + data[pos + 9] + (13 if data[pos + 10] & 1 else 0) if pos + 11 <= n else n + 1
+        elif magic == 0xFE:  # stamp, magic, 5 header bytes, payload, 2 CRC
+            end = pos + 16 + data[pos + 9]
         else:
             pos += 1
             skipped += 1
+            continue
+        if end > n:
+            truncated = n - pos
+            break
+        # normally the next record starts where this one ends; if not, only believe this
+        # one if its stamp is plausible (else it was a false sync inside garbage)
+        if end + 9 <= n and data[end + 8] not in (0xFD, 0xFE) and _STAMP.unpack_from(data, pos)[0] > _MAX_STAMP_US:
+            pos += 1
+            skipped += 1
+            continue
+        append(pos)
+        pos = end
     if pos < n and not truncated:
         truncated = n - pos
-    return TlogIndex(str(path), data, np.array(t_l, np.uint64), np.array(s_l, np.int64),
-                     np.array(mg_l, np.uint8), np.array(ln_l, np.int64), np.array(id_l, np.int64),
-                     np.array(sy_l, np.uint8), np.array(co_l, np.uint8), truncated, skipped)
+    buf = np.frombuffer(data, np.uint8)
+    st = np.array(starts, np.int64)
+    stamp = buf[st[:, None] + np.arange(8)].copy().view(">u8").reshape(-1).astype(np.uint64)
+    magic = buf[st + 8]
+    v2 = magic == 0xFD
+
+    def at(off_v2: int, off_v1: int) -> np.ndarray:
+        return np.where(v2, buf[np.minimum(st + off_v2, n - 1)], buf[st + off_v1])
+
+    msgid = np.where(v2, at(15, 13).astype(np.int64) | at(16, 13).astype(np.int64) << 8 |
+                     at(17, 13).astype(np.int64) << 16, at(15, 13).astype(np.int64))
+    return TlogIndex(str(path), data, stamp, st + 8, magic, buf[st + 9].astype(np.int64), msgid,
+                     at(13, 11), at(14, 12), truncated, skipped)
 
 
 # ---------------------------------------------------------------- vectorised decoding
@@ -158,7 +161,15 @@ def decode(index: TlogIndex, name: str, sysid: int | None = None) -> tuple[np.nd
     """(t_us, sysid, fields) for every CRC-valid packet of message `name`.
 
     fields is a structured array with pymavlink's field names (arrays such as q as (n, k)).
+    Results are cached on the index (readers ask for some messages twice).
     """
+    key = (name, sysid)
+    if key not in index._decoded:
+        index._decoded[key] = _decode(index, name, sysid)
+    return index._decoded[key]
+
+
+def _decode(index: TlogIndex, name: str, sysid: int | None):
     msgid = message_id(name)
     cls = mavlink.mavlink_map[msgid]
     dt = _dtype(msgid)
@@ -168,26 +179,24 @@ def decode(index: TlogIndex, name: str, sysid: int | None = None) -> tuple[np.nd
     rows_idx = np.flatnonzero(sel)
     if rows_idx.size == 0:
         return np.zeros(0, np.uint64), np.zeros(0, np.uint8), np.zeros(0, dt)
-    buf = np.frombuffer(index.data, np.uint8)
+    buf = index.padded()
     start, magic, length = index.start[rows_idx], index.magic[rows_idx], index.length[rows_idx]
     hdr = np.where(magic == 0xFD, 10, 6)  # magic + header bytes before the payload
-    width = int((hdr - 1 + length).max()) + 1
     # CRC covers everything after the magic up to the payload end, then crc_extra
-    cols = np.arange(width)
-    gather = start[:, None] + 1 + cols[None, :]
     covered = hdr - 1 + length
-    region = np.where(cols[None, :] < covered[:, None], buf[np.minimum(gather, buf.size - 1)], 0).astype(np.uint8)
+    cols = np.arange(int(covered.max()))
+    region = buf[start[:, None] + 1 + cols[None, :]]
+    region *= cols[None, :] < covered[:, None]
     crc = crc_mcrf4xx(region, covered, cls.crc_extra)
     crc_pos = start + hdr + length
     wire = buf[crc_pos].astype(np.uint32) | (buf[crc_pos + 1].astype(np.uint32) << 8)
     ok = crc == wire
     if not ok.all():
         index.bad_crc[msgid] = index.bad_crc.get(msgid, 0) + int((~ok).sum())
-    rows_idx, start, hdr, length = rows_idx[ok], start[ok], hdr[ok], length[ok]
+        rows_idx, start, hdr, length = rows_idx[ok], start[ok], hdr[ok], length[ok]
     # payload, zero-padded to the full struct (MAVLink 2 trims trailing zeros)
-    size = dt.itemsize
-    pcols = np.arange(size)
-    pgather = (start + hdr)[:, None] + pcols[None, :]
-    payload = np.where(pcols[None, :] < length[:, None], buf[np.minimum(pgather, buf.size - 1)], 0).astype(np.uint8)
+    pcols = np.arange(dt.itemsize)
+    payload = buf[(start + hdr)[:, None] + pcols[None, :]]
+    payload *= pcols[None, :] < length[:, None]
     fields = np.ascontiguousarray(payload).view(dt).reshape(-1)
     return index.t_us[rows_idx], index.sysid[rows_idx], fields
