@@ -61,3 +61,15 @@ def test_euler_rates_array_matches_scalar():
     np.testing.assert_allclose(frames.euler_rates_from_body_rates_array(np.array(e), np.array(w)),
                                frames.euler_rates_from_body_rates(e, w), atol=1e-12)
     assert frames.world_up_sign("ned") == 1.0 and frames.world_up_sign("enu") == -1.0
+
+
+def test_accel_from_specific_force():
+    # at rest, any attitude: the accelerometer reads Rᵀ (0, 0, -g) and the acceleration is zero
+    e = np.array([[0.0, 0.0, 0.0], [0.4, -0.3, 2.0], [math.pi / 2, 0.0, 0.0]])
+    f = np.einsum("nji,j->ni", frames.rot_from_euler_array(e), np.array([0.0, 0.0, -9.80665]))
+    np.testing.assert_allclose(frames.accel_ned_from_specific_force_array(e, f), 0.0, atol=1e-12)
+    # free fall reads zero: the acceleration is g, down
+    np.testing.assert_allclose(frames.accel_ned_from_specific_force_array(e[1], np.zeros(3)), [0, 0, 9.80665])
+    # level, 2 m/s² of forward specific force while holding height: 2 m/s² north at yaw 0, east at 90°
+    np.testing.assert_allclose(frames.accel_ned_from_specific_force_array(
+        np.array([0.0, 0.0, math.pi / 2]), np.array([2.0, 0.0, -9.80665])), [0, 2, 0], atol=1e-12)

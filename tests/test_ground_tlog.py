@@ -164,3 +164,40 @@ def test_receive_time_base_without_vehicle_clock(tmp_path):
     np.testing.assert_allclose(log.series["thrust_ref_norm"].t_s, 0.5 + 0.02 * np.arange(5), atol=1e-9)
     np.testing.assert_allclose(log.series["thrust_ref_norm"].v, (400 + np.arange(5)) / 1000)
     assert log.segments[0].armed
+
+
+def test_vehicle_component_chosen_over_gimbal_and_gcs(tmp_path):
+    ap = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    gimbal = mavlink.MAVLink(None, srcSystem=1, srcComponent=154)
+    gcs = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+    pkts = []
+    for k in range(20):
+        t = k * 50000
+        pkts.append((t, ap, ap.attitude_encode(50 * k, 0.1, 0.0, 0.0, 0, 0, 0)))
+        pkts.append((t, gimbal, gimbal.attitude_encode(50 * k, -0.5, 0.3, 1.0, 0, 0, 0)))  # camera mount
+        pkts.append((t, gcs, gcs.heartbeat_encode(6, 8, 0, 0, 0)))
+        pkts.append((t, gimbal, gimbal.heartbeat_encode(26, 8, 0, 0, 0)))  # gimbal: autopilot INVALID
+        if k % 4 == 0:
+            pkts.append((t, ap, ap.heartbeat_encode(2, 3, 129, 0, 4)))
+    p = tmp_path / "multi.tlog"
+    _write(p, pkts)
+    log = read_log(p)
+    assert (log.meta["vehicle_system_id"], log.meta["vehicle_component_id"]) == (1, 1)
+    np.testing.assert_allclose(log.series["roll_rad"].v, 0.1, atol=1e-7)
+    assert len(log.series["roll_rad"].t_s) == 20
+
+
+def test_stick_map_yaml(tmp_path):
+    from ground.readers.sticks import load_stick_map
+    from models.schema import SchemaError
+
+    p = tmp_path / "sticks.yaml"
+    p.write_text("kind: stick_map\nschema_version: 1\nmax_tilt_deg: 45\nmax_yaw_rate_deg_s: 90\n"
+                 "pitch_channel: 3\nthrottle_channel: 2\nreversed: [pitch]\n")
+    m = load_stick_map(p)
+    assert m.channel("pitch") == 3 and m.channel("throttle") == 2
+    assert math.degrees(m.from_pwm("pitch", np.array([2000.0]))[0]) == pytest.approx(-45.0)  # reversed
+    assert np.isnan(m.from_pwm("roll", np.array([0.0]))[0])  # channel not sent
+    p.write_text("kind: stick_map\nschema_version: 1\nmax_tilt: 45\n")
+    with pytest.raises(SchemaError, match="max_tilt"):
+        load_stick_map(p)

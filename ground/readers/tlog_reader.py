@@ -46,19 +46,25 @@ _CLOCK = {"ATTITUDE": ("time_boot_ms", 1e-3), "ATTITUDE_QUATERNION": ("time_boot
           "RC_CHANNELS": ("time_boot_ms", 1e-3)}
 
 
-def vehicle_system(index: TlogIndex) -> int | None:
-    """The vehicle's system id: most heartbeats from a non-GCS autopilot, else most ATTITUDE."""
-    _, sys_, hb = decode(index, "HEARTBEAT")
-    if hb.size:
-        ok = (hb["type"] != MAV_TYPE_GCS) & (hb["autopilot"] != MAV_AUTOPILOT_INVALID)
-        if ok.any():
-            vals, counts = np.unique(sys_[ok], return_counts=True)
-            return int(vals[np.argmax(counts)])
+def vehicle_source(index: TlogIndex) -> tuple[int | None, int | None]:
+    """(system id, component id) of the vehicle's autopilot.
+
+    The most frequent sender of heartbeats from a non-GCS autopilot (companion computers and
+    gimbals send autopilot INVALID, a GCS type GCS); else the system with the most ATTITUDE
+    messages (component unknown).
+    """
+    hb = decode(index, "HEARTBEAT")
+    ok = (hb.fields["type"] != MAV_TYPE_GCS) & (hb.fields["autopilot"] != MAV_AUTOPILOT_INVALID)
+    if ok.any():
+        pairs = hb.sysid[ok].astype(np.int64) * 256 + hb.compid[ok]
+        vals, counts = np.unique(pairs, return_counts=True)
+        best = int(vals[np.argmax(counts)])
+        return best // 256, best % 256
     att = index.sysid[index.msgid == message_id("ATTITUDE")]
     if att.size:
         vals, counts = np.unique(att, return_counts=True)
-        return int(vals[np.argmax(counts)])
-    return None
+        return int(vals[np.argmax(counts)]), None
+    return None, None
 
 
 class _Clock:
@@ -68,12 +74,12 @@ class _Clock:
     integers first, so no float rounding (~0.2 µs at that magnitude) enters the times.
     """
 
-    def __init__(self, index: TlogIndex, sysid: int | None):
+    def __init__(self, index: TlogIndex, sysid: int | None, compid: int | None):
         self.t0_us = int(index.t_us[0]) if len(index) else 0
         self.offset_s: float | None = None
         self.reference: str | None = None
         for name in ("ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "HIGHRES_IMU", "SCALED_IMU"):
-            t_us, _, f = decode(index, name, sysid)
+            t_us, _, _, f = decode(index, name, sysid, compid)
             if f.size >= 1:
                 fld, scale = _CLOCK[name]
                 vt = f[fld].astype(float) * scale
@@ -106,14 +112,16 @@ def read_tlog(path: str | Path, stick_map: StickMap | None = None, commands: str
     if commands not in COMMAND_SOURCES:
         raise ValueError(f"commands must be one of {COMMAND_SOURCES}, got {commands!r}")
     index = scan(path)
-    sysid = system_id if system_id is not None else vehicle_system(index)
-    clock = _Clock(index, sysid)
+    sysid, compid = vehicle_source(index)
+    if system_id is not None and system_id != sysid:
+        sysid, compid = system_id, None
+    clock = _Clock(index, sysid, compid)
     sticks = stick_map or StickMap()
     b = common.SeriesBuilder()
     used: dict[str, int] = {}
 
     def get(name: str, sys_filter: bool = True):
-        t_us, _, f = decode(index, name, sysid if sys_filter else None)
+        t_us, _, _, f = decode(index, name, sysid, compid) if sys_filter else decode(index, name)
         if f.size:
             used[name] = int(f.size)
         return (clock.times(name, t_us, f) if f.size else np.zeros(0)), f
@@ -158,7 +166,8 @@ def read_tlog(path: str | Path, stick_map: StickMap | None = None, commands: str
         t, hb = t[ok], hb[ok]
         modes = [mode_name(h) for h in hb]
         segments = common.segments_from_samples(t, modes, list(hb["base_mode"] & ARMED_FLAG > 0), t_end)
-    meta = {"source": str(path), "reader": "tlog", "vehicle_system_id": sysid, "time_base": clock.base,
+    meta = {"source": str(path), "reader": "tlog", "vehicle_system_id": sysid, "vehicle_component_id": compid,
+            "time_base": clock.base,
             "messages": {index.names()[int(m)]: int(c) for m, c in zip(*np.unique(index.msgid, return_counts=True))},
             "messages_used": used, "truncated_bytes": index.truncated_bytes,
             "skipped_bytes": index.skipped_bytes, "bad_crc": {str(k): v for k, v in index.bad_crc.items()}}

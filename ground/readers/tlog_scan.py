@@ -18,6 +18,7 @@ import struct
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -157,28 +158,37 @@ def crc_mcrf4xx(rows: np.ndarray, lengths: np.ndarray, extra: int) -> np.ndarray
     return crc
 
 
-def decode(index: TlogIndex, name: str, sysid: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(t_us, sysid, fields) for every CRC-valid packet of message `name`.
+class Decoded(NamedTuple):
+    t_us: np.ndarray  # receive stamps
+    sysid: np.ndarray
+    compid: np.ndarray
+    fields: np.ndarray  # structured array, pymavlink field names
+
+
+def decode(index: TlogIndex, name: str, sysid: int | None = None, compid: int | None = None) -> Decoded:
+    """Every CRC-valid packet of message `name` (optionally only from sysid / compid).
 
     fields is a structured array with pymavlink's field names (arrays such as q as (n, k)).
     Results are cached on the index (readers ask for some messages twice).
     """
-    key = (name, sysid)
+    key = (name, sysid, compid)
     if key not in index._decoded:
-        index._decoded[key] = _decode(index, name, sysid)
+        index._decoded[key] = _decode(index, name, sysid, compid)
     return index._decoded[key]
 
 
-def _decode(index: TlogIndex, name: str, sysid: int | None):
+def _decode(index: TlogIndex, name: str, sysid: int | None, compid: int | None):
     msgid = message_id(name)
     cls = mavlink.mavlink_map[msgid]
     dt = _dtype(msgid)
     sel = index.msgid == msgid
     if sysid is not None:
         sel &= index.sysid == sysid
+    if compid is not None:
+        sel &= index.compid == compid
     rows_idx = np.flatnonzero(sel)
     if rows_idx.size == 0:
-        return np.zeros(0, np.uint64), np.zeros(0, np.uint8), np.zeros(0, dt)
+        return Decoded(np.zeros(0, np.uint64), np.zeros(0, np.uint8), np.zeros(0, np.uint8), np.zeros(0, dt))
     buf = index.padded()
     start, magic, length = index.start[rows_idx], index.magic[rows_idx], index.length[rows_idx]
     hdr = np.where(magic == 0xFD, 10, 6)  # magic + header bytes before the payload
@@ -199,4 +209,4 @@ def _decode(index: TlogIndex, name: str, sysid: int | None):
     payload = buf[(start + hdr)[:, None] + pcols[None, :]]
     payload *= pcols[None, :] < length[:, None]
     fields = np.ascontiguousarray(payload).view(dt).reshape(-1)
-    return index.t_us[rows_idx], index.sysid[rows_idx], fields
+    return Decoded(index.t_us[rows_idx], index.sysid[rows_idx], index.compid[rows_idx], fields)
