@@ -36,6 +36,18 @@ def read_ulog(path: str | Path) -> FlightLog:
         raise ImportError("reading ULog needs pyulog: pip install 'mavquad[ulog]'") from None
     ulog = ULog(str(path), message_name_filter_list=list(TOPICS))
     topics = {d.name: d.data for d in ulog.data_list if d.multi_id == 0}
+    meta = {"source": str(path), "reader": "ulog", "start_s": ulog.start_timestamp * 1e-6,
+            "topics": sorted({f"{x.name}" for x in ulog.data_list}),
+            "vehicle": {k: ulog.msg_info_dict[k] for k in ("sys_name", "ver_hw", "ver_sw") if k in ulog.msg_info_dict}}
+    return from_topics(topics, ulog.last_timestamp * 1e-6, meta)
+
+
+def from_topics(topics: dict[str, dict[str, np.ndarray]], t_end: float, meta: dict) -> FlightLog:
+    """FlightLog from PX4 topic columns (pyulog's `data` dicts: field name -> array).
+
+    Handles the field sets of PX4 releases from 2016 (roll_body, thrust, rollspeed in
+    vehicle_attitude) to current ones (q_d only, thrust_body, vehicle_angular_velocity).
+    """
     b = common.SeriesBuilder()
 
     def t_of(d, rel: str | None = None) -> np.ndarray:
@@ -59,8 +71,13 @@ def read_ulog(path: str | Path) -> FlightLog:
                 b.put(sig, t, d[fld], f"vehicle_attitude.{fld}")
     if (d := topics.get("vehicle_attitude_setpoint")) is not None:
         t = t_of(d)
-        b.put("roll_ref_rad", t, d["roll_body"], "vehicle_attitude_setpoint.roll_body")
-        b.put("pitch_ref_rad", t, d["pitch_body"], "vehicle_attitude_setpoint.pitch_body")
+        if "roll_body" in d:
+            b.put("roll_ref_rad", t, d["roll_body"], "vehicle_attitude_setpoint.roll_body")
+            b.put("pitch_ref_rad", t, d["pitch_body"], "vehicle_attitude_setpoint.pitch_body")
+        elif "q_d[0]" in d:  # PX4 >= 1.14 logs only the setpoint quaternion
+            e = frames.euler_from_quat_array(np.stack([d[f"q_d[{i}]"] for i in range(4)], axis=-1).astype(float))
+            b.put("roll_ref_rad", t, e[:, 0], "vehicle_attitude_setpoint.q_d")
+            b.put("pitch_ref_rad", t, e[:, 1], "vehicle_attitude_setpoint.q_d")
         if "yaw_sp_move_rate" in d:
             b.put("yaw_rate_ref_rad_s", t, d["yaw_sp_move_rate"], "vehicle_attitude_setpoint.yaw_sp_move_rate")
         if "thrust_body[2]" in d:
@@ -86,15 +103,12 @@ def read_ulog(path: str | Path) -> FlightLog:
             b.put(sig, tg, d[f"gyro_rad[{k}]"], f"sensor_combined.gyro_rad[{k}]")
     common.derive_yaw_rate(b)
 
-    t_end = ulog.last_timestamp * 1e-6
     segments = []
     if (d := topics.get("vehicle_status")) is not None:
         modes = [PX4_NAV_STATES.get(int(n), f"NAV_STATE_{int(n)}") for n in d["nav_state"]]
         armed = list(d["arming_state"].astype(int) == ARMING_STATE_ARMED)
         segments = common.segments_from_samples(t_of(d), modes, armed, t_end)
-    meta = {"source": str(path), "reader": "ulog", "start_s": ulog.start_timestamp * 1e-6, "end_s": t_end,
-            "topics": sorted({f"{x.name}" for x in ulog.data_list}),
-            "vehicle": {k: ulog.msg_info_dict[k] for k in ("sys_name", "ver_hw", "ver_sw") if k in ulog.msg_info_dict}}
+    meta = {**meta, "end_s": t_end}
     if (d := topics.get("vehicle_land_detected")) is not None:
         t = t_of(d)
         landed = d["landed"].astype(bool)
