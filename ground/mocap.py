@@ -7,6 +7,10 @@ coplanar, or a flat layout under noise), V's last column is negated, giving the 
 rotation closest in the least-squares sense (Umeyama). Each frame reports its fit residual
 (RMS of ‖d_i − R m_i − T‖ over the visible markers) and how many markers it used.
 
+Tracks: CSV/TSV with one header line ('m1 X' / 'm1_x' / 'm1:X' columns; Qualisys TSV
+metadata lines before it are skipped) or Vicon Nexus trajectory exports (a 'Subject:marker'
+row over an X/Y/Z row, a units row, frame numbers); empty or NaN cells = occluded.
+
 Frames: the layout is converted to body FRD and the tracks to world NED (models.frames)
 before fitting, so R is directly the FRD -> NED attitude; Euler angles by thesis eq. 37.
 
@@ -34,7 +38,8 @@ import numpy as np
 
 from ground.flightlog import FlightLog
 from ground.readers import common
-from ground.readers.table import read_header, read_table
+from ground.readers.table import (columns_from_rows, is_number, open_text, read_header, read_table,
+                                  sniff_delimiter, split_cells)
 from models import frames
 from models.schema import Fields, SchemaError, load_document
 
@@ -178,13 +183,55 @@ def marker_columns(header: list[str], names: tuple[str, ...]) -> dict[str, tuple
     return out
 
 
+def _vicon_header(lines: list[str], names: tuple[str, ...]) -> tuple[list[str], int, float | None] | None:
+    """Vicon Nexus 'Trajectories' CSV: a row of 'Subject:marker' names over a row of X, Y, Z.
+
+    Returns (header as 'marker X' columns, index of the first data line, frame rate) or None.
+    """
+    rate = None
+    if len(lines) > 1 and lines[0].strip().lower().startswith("trajectories"):
+        try:
+            rate = float(split_cells(lines[1])[0])
+        except (ValueError, IndexError):
+            rate = None
+    for i in range(1, min(len(lines), 40)):
+        axes = split_cells(lines[i])
+        if sum(a.upper() in ("X", "Y", "Z") for a in axes) < 3 * MIN_MARKERS:
+            continue
+        top = split_cells(lines[i - 1]) + [""] * len(axes)
+        header, current = [], ""
+        for j, a in enumerate(axes):
+            if top[j]:
+                current = top[j].split(":")[-1].strip()  # drop the Vicon subject prefix
+            header.append(f"{current} {a}" if a.upper() in ("X", "Y", "Z") else a)
+        start = i + 1
+        if start < len(lines) and not any(is_number(c) for c in split_cells(lines[start])[:1]):
+            start += 1  # a units row (mm, mm, mm)
+        if len(marker_columns(header, names)) >= MIN_MARKERS:
+            return header, start, rate
+    return None
+
+
 def read_tracks(path: str | Path, layout: MarkerLayout) -> tuple[np.ndarray, np.ndarray]:
-    """(t_s (n,), markers (n, m, 3) in metres, layout.world axes; NaN where occluded)."""
+    """(t_s (n,), markers (n, m, 3) in metres, layout.world axes; NaN where occluded).
+
+    Reads one-header-line CSV/TSV ('m1 X', 'm1_x', ... columns; Qualisys TSV metadata lines
+    before it are skipped) and Vicon Nexus trajectory exports (names row over X/Y/Z row).
+    """
 
     def is_header(cells: list[str]) -> bool:
         return len(marker_columns(cells, layout.names)) >= MIN_MARKERS
 
-    header = read_header(path, is_header)
+    lines = open_text(path).splitlines()
+    vicon = _vicon_header(lines, layout.names)
+    rate = layout.frame_rate_hz
+    if vicon is not None:
+        header, start, file_rate = vicon
+        rate = rate or file_rate
+        if not rate:
+            raise SchemaError(f"{path}: Vicon trajectories count frames; set tracks.frame_rate_hz in the layout")
+    else:
+        header = read_header(path, is_header)
     cols = marker_columns(header, layout.names)
     missing = [n for n in layout.names if n not in cols]
     if len(cols) < MIN_MARKERS:
@@ -194,8 +241,11 @@ def read_tracks(path: str | Path, layout: MarkerLayout) -> tuple[np.ndarray, np.
     if tcol not in header:
         raise SchemaError(f"{path}: no time column {tcol!r}")
     wanted = [tcol] + [c for n in cols for c in cols[n]]
-    _, data = read_table(path, columns=wanted, is_header=is_header)
-    t = data[tcol] / layout.frame_rate_hz if layout.frame_rate_hz else data[tcol] * layout.time_factor
+    if vicon is not None:
+        data = columns_from_rows(path, lines[start:], header, sniff_delimiter(lines[start - 1]), wanted)
+    else:
+        _, data = read_table(path, columns=wanted, is_header=is_header)
+    t = data[tcol] / rate if rate else data[tcol] * layout.time_factor
     xyz = np.full((t.size, len(layout.names), 3), np.nan)
     for j, n in enumerate(layout.names):
         if n in cols:

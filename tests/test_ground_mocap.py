@@ -156,3 +156,24 @@ def test_layout_errors(tmp_path):
     p.write_text("kind: mocap_layout\nschema_version: 1\nmarkers: {a: [0, 0, 0], b: [1, 0, 0]}\n")
     with pytest.raises(SchemaError, match="at least 3"):
         load_layout(p)
+
+
+def test_vicon_nexus_trajectories_export(tmp_path):
+    """Two-row header (Subject:marker over X/Y/Z), a units row, frame numbers and the rate line."""
+    (tmp_path / "layout.yaml").write_text(LAYOUT_YAML.format(world="nwu", tcol="Frame"))
+    lay = load_layout(tmp_path / "layout.yaml")
+    T_ned = np.array([0.2, 0.1, -0.8])
+    world_nwu = frames.world_vec_to_ned_array(lay.body_frd_m + T_ned, "nwu") * 1000
+    names_row = ",," + ",".join(f"Quad:{n},," for n in lay.names)
+    lines = ["Trajectories", "100", names_row, "Frame,Sub Frame," + ",".join("X,Y,Z" for _ in lay.names),
+             ",," + ",".join("mm,mm,mm" for _ in lay.names)]
+    for k in range(1, 4):
+        cells = [f"{c:.3f}" for c in world_nwu.ravel()]
+        if k == 2:
+            cells[3:6] = ["", "", ""]  # 'left' occluded
+        lines.append(f"{k},0," + ",".join(cells))
+    (tmp_path / "vicon.csv").write_text("\n".join(lines) + "\n")
+    track = solve_file(tmp_path / "vicon.csv", tmp_path / "layout.yaml")
+    np.testing.assert_allclose(track.t_s, [0.01, 0.02, 0.03])
+    assert list(track.n_visible) == [5, 4, 5]
+    np.testing.assert_allclose(track.pos_ned_m, np.tile(T_ned, (3, 1)), atol=1e-6)

@@ -41,8 +41,8 @@ def read_header(path: str | Path, is_header: Callable[[list[str]], bool] | None 
     with opener(path, "rt", encoding="utf-8-sig", errors="replace") as f:
         for line in f:
             line = line.rstrip("\r\n")
-            if line.strip() and not line.lstrip().startswith("#") and (is_header is None or is_header(_cells(line))):
-                return _cells(line)
+            if line.strip() and not line.lstrip().startswith("#") and (is_header is None or is_header(split_cells(line))):
+                return split_cells(line)
     raise TableError(f"{path}: no header line")
 
 
@@ -60,13 +60,18 @@ def read_table(path: str | Path, columns: list[str] | None = None,
     lines = text.splitlines()
     i = 0
     while i < len(lines) and (not lines[i].strip() or lines[i].lstrip().startswith("#") or
-                              (is_header is not None and not is_header(_cells(lines[i])))):
+                              (is_header is not None and not is_header(split_cells(lines[i])))):
         i += 1
     if i == len(lines):
         raise TableError(f"{path}: no header line")
-    delim = sniff_delimiter(lines[i])
-    header = _cells(lines[i])
-    rows = [ln.split(delim) for ln in lines[i + 1:] if ln.strip()]
+    return split_cells(lines[i]), columns_from_rows(path, lines[i + 1:], split_cells(lines[i]), sniff_delimiter(lines[i]),
+                                               columns, text_columns)
+
+
+def columns_from_rows(path: str | Path, lines: list[str], header: list[str], delim: str,
+                      columns: list[str] | None = None, text_columns: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
+    """Parse data lines under a known header (for formats whose header spans several lines)."""
+    rows = [ln.split(delim) for ln in lines if ln.strip()]
     rows = [r for r in rows if len(r) >= len(header)]
     wanted = header if columns is None else columns
     missing = [c for c in wanted if c not in header]
@@ -82,16 +87,16 @@ def read_table(path: str | Path, columns: list[str] | None = None,
         try:
             out[name] = cells.astype(float) if cells.size else np.zeros(0)
         except ValueError:
-            bad = next(c for c in cells if not _is_number(c))
+            bad = next(c for c in cells if not is_number(c))
             raise TableError(f"{path}: column {name!r} holds a non-number ({bad!r})") from None
-    return header, out
+    return out
 
 
-def _cells(line: str) -> list[str]:
+def split_cells(line: str) -> list[str]:
     return [h.strip().strip('"') for h in line.split(sniff_delimiter(line))]
 
 
-def _is_number(s: str) -> bool:
+def is_number(s: str) -> bool:
     try:
         float(s)
         return True
