@@ -1,0 +1,336 @@
+"""Identification library: flights -> subsystem data -> fitted process models, ARX, GP-NARX.
+
+Works on uniformly sampled arrays (`Uniform`); `uniform_from_log` adapts any FlightLog.
+Process models are fitted by minimising the *free-run simulation* error (the model is run
+from the first measured output on the measured inputs only), not the one-step error: that
+is what the emulator will do with them and what validation reports.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from ground.flightlog import FlightLog, MissingSignals
+from models import frames
+from models.arx import Arx
+from models.process import Fopdt, StaticGain
+
+SUBSYSTEMS = ("roll", "pitch", "yaw_rate", "thrust")
+INPUT = {"roll": "roll_ref_rad", "pitch": "pitch_ref_rad", "yaw_rate": "yaw_rate_ref_rad_s",
+         "thrust": "thrust_ref_norm"}
+OUTPUT = {"roll": "roll_rad", "pitch": "pitch_rad", "yaw_rate": "yaw_rate_rad_s", "thrust": "thrust_n"}
+UNIT = {"roll": "rad", "pitch": "rad", "yaw_rate": "rad/s", "thrust": "N"}
+COMMANDS = frozenset(INPUT.values())
+
+Progress = Callable[[str], None]
+
+
+def stderr_progress(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def no_progress(msg: str) -> None:
+    pass
+
+
+# ------------------------------------------------------------------ uniform data
+
+
+@dataclass
+class Uniform:
+    """Signals on one uniform time grid (a flight, or one contiguous piece of one)."""
+
+    t_s: np.ndarray
+    cols: dict[str, np.ndarray]
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def dt_s(self) -> float:
+        return float(self.t_s[1] - self.t_s[0]) if len(self.t_s) > 1 else 0.0
+
+    def __len__(self) -> int:
+        return len(self.t_s)
+
+    def has(self, name: str) -> bool:
+        return name in self.cols
+
+    def window(self, t0_s: float, t1_s: float) -> "Uniform":
+        m = (self.t_s >= t0_s) & (self.t_s < t1_s)
+        return Uniform(self.t_s[m], {k: v[m] for k, v in self.cols.items()}, dict(self.meta))
+
+    def split(self, fraction: float) -> tuple["Uniform", "Uniform"]:
+        """First `fraction` of the samples and the rest (identify / validate in time)."""
+        k = int(round(len(self) * fraction))
+        a = Uniform(self.t_s[:k], {n: v[:k] for n, v in self.cols.items()}, dict(self.meta))
+        b = Uniform(self.t_s[k:], {n: v[k:] for n, v in self.cols.items()}, dict(self.meta))
+        return a, b
+
+
+def _is_uniform(t: np.ndarray) -> bool:
+    if len(t) < 3:
+        return False
+    d = np.diff(t)
+    return bool(np.all(np.abs(d - d.mean()) <= 1e-6 * max(d.mean(), 1e-12)))
+
+
+def uniform_from_log(log: FlightLog, rate_hz: float | None = None) -> Uniform:
+    """Put a FlightLog on one uniform grid.
+
+    A log already on one uniform time base (synthetic flights, aligned NPZ) is taken as is.
+    Otherwise it is resampled at rate_hz: commands held from their previous sample (what the
+    autopilot saw), responses linearly interpolated.
+    """
+    if not log.series:
+        raise MissingSignals(f"{log.meta.get('source', 'log')}: no signals")
+    ts = [s.t_s for s in log.series.values()]
+    first = ts[0]
+    same = all(len(t) == len(first) and np.array_equal(t, first) for t in ts)
+    if same and _is_uniform(first) and (rate_hz is None or abs(1.0 / np.diff(first).mean() - rate_hz) < 1e-6 * rate_hz):
+        return Uniform(first.copy(), {k: s.v.copy() for k, s in log.series.items()}, dict(log.meta))
+    rate = rate_hz or 100.0
+    t0 = max(float(s.t_s[0]) for s in log.series.values() if len(s.t_s))
+    t1 = min(float(s.t_s[-1]) for s in log.series.values() if len(s.t_s))
+    if not t1 > t0:
+        raise MissingSignals(f"{log.meta.get('source', 'log')}: signals do not overlap in time")
+    t = t0 + np.arange(int(math.floor((t1 - t0) * rate)) + 1) / rate
+    cols = {}
+    for name, s in log.series.items():
+        if name in COMMANDS:
+            i = np.clip(np.searchsorted(s.t_s, t, side="right") - 1, 0, len(s.t_s) - 1)
+            cols[name] = s.v[i]
+        elif name == "yaw_rad":
+            cols[name] = frames.wrap_pi_array(np.interp(t, s.t_s, np.unwrap(s.v)))
+        else:
+            cols[name] = np.interp(t, s.t_s, s.v)
+    meta = dict(log.meta)
+    meta["rate_hz"] = rate
+    return Uniform(t, cols, meta)
+
+
+def derive_signals(u: Uniform, mass_kg: float | None = None) -> Uniform:
+    """Fill derivable subsystem outputs: Euler yaw rate from body rates (or from yaw), and
+    thrust [N] from the accelerometer (T ≈ -m f_z; m is then a scale choice)."""
+    cols = dict(u.cols)
+    if "yaw_rate_rad_s" not in cols:
+        if all(k in cols for k in ("roll_rad", "pitch_rad", "p_rad_s", "q_rad_s", "r_rad_s")):
+            cols["yaw_rate_rad_s"] = np.array([
+                frames.euler_rates_from_body_rates((a, b, 0.0), (p, q, r))[2]
+                for a, b, p, q, r in zip(cols["roll_rad"], cols["pitch_rad"], cols["p_rad_s"],
+                                         cols["q_rad_s"], cols["r_rad_s"])])
+        elif "yaw_rad" in cols and len(u) > 2:
+            cols["yaw_rate_rad_s"] = np.gradient(np.unwrap(cols["yaw_rad"]), u.t_s)
+    if "thrust_n" not in cols and "fz_frd_m_s2" in cols:
+        m = mass_kg if mass_kg is not None else float(u.meta.get("mass_kg", 1.0))
+        cols["thrust_n"] = -m * cols["fz_frd_m_s2"]
+    return Uniform(u.t_s, cols, u.meta)
+
+
+def subsystem_io(flights: Sequence[Uniform], sub: str) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(input, output) arrays of one subsystem from every flight that has both signals."""
+    out = []
+    for f in flights:
+        if f.has(INPUT[sub]) and f.has(OUTPUT[sub]):
+            out.append((f.cols[INPUT[sub]], f.cols[OUTPUT[sub]]))
+    if not out:
+        raise MissingSignals(f"{sub}: no flight has both {INPUT[sub]} and {OUTPUT[sub]}")
+    return out
+
+
+# ------------------------------------------------------------------ metrics
+
+
+def rmse(y_hat: np.ndarray, y: np.ndarray) -> float:
+    return float(np.sqrt(np.mean((np.asarray(y_hat) - np.asarray(y)) ** 2)))
+
+
+def fit_percent(y_hat: np.ndarray, y: np.ndarray) -> float:
+    """NRMSE fit (MATLAB `compare`): 100 (1 - |y - ŷ| / |y - mean(y)|)."""
+    y, y_hat = np.asarray(y, float), np.asarray(y_hat, float)
+    den = np.linalg.norm(y - y.mean())
+    return float(100.0 * (1.0 - np.linalg.norm(y - y_hat) / den)) if den > 0 else float("nan")
+
+
+# ------------------------------------------------------------------ process models
+
+
+@dataclass(frozen=True)
+class PmFit:
+    model: Fopdt | StaticGain
+    stderr: dict[str, float]  # 1-σ of each parameter (white-residual assumption: optimistic)
+    rmse: float  # free-run, identification data
+    fit_pct: float
+
+
+def simulate_pm(model: Fopdt | StaticGain, u: np.ndarray, y: np.ndarray, dt_s: float) -> np.ndarray:
+    """Free-run from the first measured output."""
+    return model.simulate(u, dt_s, float(y[0]))
+
+
+def _first_order_arx_guess(data, dt_s: float, max_delay_s: float) -> Fopdt:
+    """Initial guess: best free-run first-order ARX over whole-sample delays."""
+    best: tuple[float, Fopdt] | None = None
+    for n in range(0, max(1, int(max_delay_s / dt_s)) + 1):
+        rows, rhs = [], []
+        for u, y in data:
+            k = np.arange(n + 1, len(y))
+            rows.append(np.column_stack([y[k - 1], u[k - 1 - n], np.ones(len(k))]))
+            rhs.append(y[k])
+        th, *_ = np.linalg.lstsq(np.vstack(rows), np.concatenate(rhs), rcond=None)
+        a = float(np.clip(th[0], 1e-6, 1 - 1e-6))
+        cand = Fopdt(k=float(th[1] / (1 - a)), tp_s=-dt_s / math.log(a), td_s=n * dt_s,
+                     bias=float(th[2] / (1 - a)))
+        err = sum(float(np.sum((cand.simulate(u, dt_s, y[0]) - y) ** 2)) for u, y in data)
+        if best is None or err < best[0]:
+            best = (err, cand)
+    return best[1]
+
+
+def fit_fopdt(data: Sequence[tuple[np.ndarray, np.ndarray]], dt_s: float, max_delay_s: float = 0.4,
+              tp_bounds_s: tuple[float, float] = (1e-3, 10.0), fit_bias: bool = True) -> PmFit:
+    """K, Tp, Td (and a bias) minimising the free-run error over all segments."""
+    data = [(np.asarray(u, float), np.asarray(y, float)) for u, y in data]
+    g = _first_order_arx_guess(data, dt_s, max_delay_s)
+    tp_lo, tp_hi = tp_bounds_s
+    x0 = [g.k, math.log(min(max(g.tp_s, tp_lo * 1.01), tp_hi * 0.99)), min(g.td_s + 0.5 * dt_s, max_delay_s),
+          g.bias if fit_bias else 0.0]
+    k_lim = 10.0 * max(abs(g.k), 1.0)
+    y_span = max(float(np.max(np.abs(np.concatenate([y for _, y in data])))), 1e-6)
+    lb = [-k_lim, math.log(tp_lo), 0.0, -10 * y_span]
+    ub = [k_lim, math.log(tp_hi), max_delay_s, 10 * y_span]
+
+    def unpack(x) -> Fopdt:
+        return Fopdt(k=x[0], tp_s=math.exp(x[1]), td_s=x[2], bias=x[3] if fit_bias else 0.0)
+
+    def resid(x) -> np.ndarray:
+        m = unpack(x)
+        return np.concatenate([m.simulate(u, dt_s, y[0]) - y for u, y in data])
+
+    free = [0, 1, 2, 3] if fit_bias else [0, 1, 2]
+
+    def resid_free(xf) -> np.ndarray:
+        x = list(x0)
+        for i, v in zip(free, xf):
+            x[i] = v
+        return resid(x)
+
+    x0f = np.clip([x0[i] for i in free], [lb[i] + 1e-12 for i in free], [ub[i] - 1e-12 for i in free])
+    # the delay enters through a piecewise-linear interpolation: several starts around the guess
+    best = None
+    for td0 in {float(x0f[2]), max(0.0, float(x0f[2]) - dt_s), min(max_delay_s, float(x0f[2]) + dt_s)}:
+        start = np.array(x0f)
+        start[2] = min(max(td0, lb[2]), ub[2])
+        r = least_squares(resid_free, start, bounds=([lb[i] for i in free], [ub[i] for i in free]),
+                          x_scale="jac", diff_step=1e-4)
+        if best is None or r.cost < best.cost:
+            best = r
+    x = list(x0)
+    for i, v in zip(free, best.x):
+        x[i] = float(v)
+    model = unpack(x)
+    names = ["k", "tp_s", "td_s", "bias"]
+    se = _stderr(best.jac, best.fun, len(free))
+    stderr = {}
+    for j, i in enumerate(free):
+        s = se[j]
+        stderr[names[i]] = s * model.tp_s if i == 1 else s  # d Tp = Tp d log Tp
+    y_all = np.concatenate([y for _, y in data])
+    y_hat = y_all + best.fun
+    return PmFit(model, stderr, rmse(y_hat, y_all), fit_percent(y_hat, y_all))
+
+
+def _stderr(jac: np.ndarray, res: np.ndarray, p: int) -> list[float]:
+    n = len(res)
+    s2 = float(res @ res) / max(n - p, 1)
+    try:
+        cov = np.linalg.inv(jac.T @ jac) * s2
+        return [float(math.sqrt(max(v, 0.0))) for v in np.diag(cov)]
+    except np.linalg.LinAlgError:
+        return [float("inf")] * p
+
+
+def fit_static(data: Sequence[tuple[np.ndarray, np.ndarray]]) -> PmFit:
+    """y = K u + bias by least squares."""
+    u = np.concatenate([np.asarray(a, float) for a, _ in data])
+    y = np.concatenate([np.asarray(b, float) for _, b in data])
+    a = np.column_stack([u, np.ones_like(u)])
+    th, *_ = np.linalg.lstsq(a, y, rcond=None)
+    model = StaticGain(float(th[0]), float(th[1]))
+    res = a @ th - y
+    se = _stderr(a, res, 2)
+    return PmFit(model, {"k": se[0], "bias": se[1]}, rmse(a @ th, y), fit_percent(a @ th, y))
+
+
+# ------------------------------------------------------------------ ARX baseline
+
+
+@dataclass(frozen=True)
+class ArxFit:
+    model: Arx
+    rmse: float
+    fit_pct: float
+
+
+def fit_arx(data: Sequence[tuple[np.ndarray, np.ndarray]], dt_s: float, max_delay_s: float = 0.4) -> ArxFit:
+    """ARX(2,1) with the delay (whole samples) that gives the best free-run fit."""
+    us = [np.asarray(u, float) for u, _ in data]
+    ys = [np.asarray(y, float) for _, y in data]
+    y_all = np.concatenate(ys)
+    best = None
+    for nk in range(1, max(1, int(round(max_delay_s / dt_s))) + 1):
+        m = Arx.fit(us, ys, nk, dt_s)
+        if abs(m.a2) >= 1 or abs(m.a1) >= 1 + m.a2:  # unstable: free run would diverge
+            continue
+        y_hat = np.concatenate([m.simulate(u, y[0], y[1]) for u, y in zip(us, ys)])
+        e = rmse(y_hat, y_all)
+        if best is None or e < best.rmse:
+            best = ArxFit(m, e, fit_percent(y_hat, y_all))
+    if best is None:
+        raise ValueError("no stable ARX(2,1) model for any delay")
+    return best
+
+
+# ------------------------------------------------------------------ GP-NARX
+
+
+@dataclass(frozen=True)
+class GpFit:
+    model: Any  # models.narx.NarxModel
+    dt_s: float
+    n_train: int
+    rmse: float  # free-run on the identification data
+    fit_pct: float
+
+
+def fit_gp(data: Sequence[tuple[np.ndarray, np.ndarray]], dt_s: float, lags: int = 2, n_max: int = 1500,
+           sparse_inducing: int | None = None, restarts: int = 2, rng: np.random.Generator | None = None) -> GpFit:
+    """GP-NARX by maximum marginal likelihood (models.gp / models.narx).
+
+    N is the number of regressor rows; above n_max the training rows are thinned evenly in
+    time (neighbouring 100 Hz rows carry nearly the same information), or, with
+    sparse_inducing, all rows go to a sparse GP with that many inducing points.
+    """
+    from models.gp import ExactGP, SparseGP
+    from models.narx import NarxModel
+
+    rng = rng if rng is not None else np.random.default_rng(0)
+    us = [np.asarray(u, float) for u, _ in data]
+    ys = [np.asarray(y, float) for _, y in data]
+    n_rows = sum(max(len(y) - lags, 0) for y in ys)
+    stride = 1 if sparse_inducing or n_rows <= n_max else int(math.ceil(n_rows / n_max))
+    gp = SparseGP(sparse_inducing, "vfe") if sparse_inducing else ExactGP()
+    narx = NarxModel(gp, lags=lags)
+    narx.fit(us, ys, restarts=restarts, rng=rng, stride=stride)
+    y_hat = np.concatenate([simulate_gp(narx, u, y) for u, y in zip(us, ys)])
+    y_all = np.concatenate(ys)
+    return GpFit(narx, dt_s, n_rows // stride, rmse(y_hat, y_all), fit_percent(y_hat, y_all))
+
+
+def simulate_gp(narx: Any, u: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Free-run from the first `lags` measured outputs."""
+    return np.asarray(narx.simulate(u, y[: narx.lags]), float)
