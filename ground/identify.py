@@ -307,30 +307,171 @@ class GpFit:
     fit_pct: float
 
 
-def fit_gp(data: Sequence[tuple[np.ndarray, np.ndarray]], dt_s: float, lags: int = 2, n_max: int = 1500,
-           sparse_inducing: int | None = None, restarts: int = 2, rng: np.random.Generator | None = None) -> GpFit:
+def fit_gp(data: Sequence[tuple[np.ndarray, np.ndarray]], dt_s: float, lags: int = 2, delay_s: float = 0.0,
+           decimate: int = 1, n_max: int = 1000, hyper_subset: int | None = 400,
+           sparse_inducing: int | None = None, restarts: int = 2,
+           rng: np.random.Generator | None = None) -> GpFit:
     """GP-NARX by maximum marginal likelihood (models.gp / models.narx).
 
-    N is the number of regressor rows; above n_max the training rows are thinned evenly in
-    time (neighbouring 100 Hz rows carry nearly the same information), or, with
-    sparse_inducing, all rows go to a sparse GP with that many inducing points.
+    The NARX runs at dt_s * decimate. Why decimate: at 100 Hz successive attitude samples
+    differ by less than their noise, so y(t-1) and y(t-2) nearly coincide and an axis-aligned
+    (ARD) squared-exponential kernel cannot resolve the direction y(t-1) - y(t-2) that
+    carries the dynamics; free-run simulation then drifts. At 25 Hz the lags are distinct.
+    `delay_s` (the process model's dead time) shifts the input regressors by whole samples:
+    with L = 2 and a dead time of several samples, u(t-1), u(t-2) would carry no information
+    about y(t). Above n_max rows the exact GP trains on rows thinned evenly in time, and
+    its hyperparameters are searched on a random `hyper_subset` of those; with
+    sparse_inducing every row goes to a sparse GP with that many inducing points.
     """
     from models.gp import ExactGP, SparseGP
-    from models.narx import NarxModel
+    from models.narx import NarxModel, regressors
 
     rng = rng if rng is not None else np.random.default_rng(0)
-    us = [np.asarray(u, float) for u, _ in data]
-    ys = [np.asarray(y, float) for _, y in data]
-    n_rows = sum(max(len(y) - lags, 0) for y in ys)
-    stride = 1 if sparse_inducing or n_rows <= n_max else int(math.ceil(n_rows / n_max))
-    gp = SparseGP(sparse_inducing, "vfe") if sparse_inducing else ExactGP()
-    narx = NarxModel(gp, lags=lags)
-    narx.fit(us, ys, restarts=restarts, rng=rng, stride=stride)
+    ts = dt_s * decimate
+    delay = int(math.floor(delay_s / ts + 1e-9))
+    us = [np.asarray(u, float)[::decimate] for u, _ in data]
+    ys = [np.asarray(y, float)[::decimate] for _, y in data]
+    parts = [regressors(u, y, lags, delay) for u, y in zip(us, ys) if len(y) > lags + delay + 1]
+    if not parts:
+        raise ValueError("GP fit: records too short for the regressors")
+    x = np.vstack([p[0] for p in parts])
+    t = np.concatenate([p[1] for p in parts])
+    if sparse_inducing:
+        gp = SparseGP(min(sparse_inducing, len(t)), "vfe")
+        gp.fit(x, t, restarts=restarts, rng=rng)
+    else:
+        gp = ExactGP()
+        if len(t) > n_max:
+            keep = np.linspace(0, len(t) - 1, n_max).round().astype(int)
+            x, t = x[keep], t[keep]
+        gp.fit(x, t, restarts=restarts, rng=rng, hyper_subset=hyper_subset)
+    narx = NarxModel(gp, lags=lags, delay=delay)
+    narx.n_inputs = 1
     y_hat = np.concatenate([simulate_gp(narx, u, y) for u, y in zip(us, ys)])
     y_all = np.concatenate(ys)
-    return GpFit(narx, dt_s, n_rows // stride, rmse(y_hat, y_all), fit_percent(y_hat, y_all))
+    return GpFit(narx, ts, len(t), rmse(y_hat, y_all), fit_percent(y_hat, y_all))
 
 
 def simulate_gp(narx: Any, u: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Free-run from the first `lags` measured outputs."""
-    return np.asarray(narx.simulate(u, y[: narx.lags]), float)
+    """Free-run at the NARX's own rate from the first lags + delay measured outputs."""
+    return np.asarray(narx.simulate(u, y[: narx.start]), float)
+
+
+def simulate_subsystem(sub: Any, use: str, u: np.ndarray, y: np.ndarray, dt_s: float) -> np.ndarray:
+    """Free-run of one hybrid subsystem exactly as the vehicle flies it (models.hybrid
+    runners, any dt: a GP sampled slower than dt is interpolated), from y[0] at rest."""
+    from dataclasses import replace
+
+    from models.hybrid import make_runner
+
+    run = make_runner(replace(sub, use=use))
+    y0 = float(y[0])
+    u0 = sub.pm.steady_input(y0) if sub.pm is not None else float(u[0])
+    run.reset(y0, u0)
+    out = np.empty(len(u))
+    out[0] = y0
+    for k in range(len(u) - 1):
+        out[k + 1] = run.step(float(u[k]), dt_s)
+    return out
+
+
+# ------------------------------------------------------------------ the whole hybrid model
+
+
+@dataclass(frozen=True)
+class FitOptions:
+    methods: dict[str, str] = field(default_factory=lambda: {s: "both" for s in SUBSYSTEMS})  # pm|gp|both
+    fly: dict[str, str] = field(default_factory=lambda: {"roll": "pm", "pitch": "pm", "yaw_rate": "pm",
+                                                         "thrust": "gp"})  # the thesis's hybrid
+    thrust_pm: str = "static"  # static (thesis) or fopdt
+    mass_kg: float | None = None  # default: the flights' meta mass_kg, else 1 kg
+    lags: int = 2
+    gp_n_max: int = 1000
+    gp_hyper_subset: int | None = 400
+    # GP-NARX sample time = flight dt x this (see fit_gp: attitude at 25 Hz, thrust at 100 Hz)
+    gp_decimate: dict[str, int] = field(default_factory=lambda: {"roll": 4, "pitch": 4, "yaw_rate": 4,
+                                                                 "thrust": 1})
+    gp_sparse_inducing: int | None = None
+    gp_restarts: int = 2
+    max_delay_s: float = 0.4
+    seed: int = 0
+
+
+@dataclass
+class FitSummary:
+    """What fitting found, per subsystem and method (identification data, free run)."""
+
+    rows: dict[str, dict[str, dict[str, Any]]] = field(default_factory=dict)
+
+    def to_json(self) -> dict[str, Any]:
+        return self.rows
+
+
+def flights_for(flights: Sequence[Uniform], sub: str) -> list[Uniform]:
+    """The flights tagged for this subsystem (meta 'subsystems'), else all of them."""
+    tagged = [f for f in flights if sub in (f.meta.get("subsystems") or [])]
+    return tagged or list(flights)
+
+
+def fit_hybrid(flights: Sequence[Uniform], opts: FitOptions | None = None,
+               progress: Progress = no_progress, name: str = "hybrid", notes: str = ""):
+    """Fit every subsystem; returns (HybridVehicle, FitSummary)."""
+    from models.hybrid import HybridConfig, HybridVehicle, Subsystem
+
+    opts = opts or FitOptions()
+    masses = {float(f.meta["mass_kg"]) for f in flights if "mass_kg" in f.meta}
+    mass = opts.mass_kg if opts.mass_kg is not None else (masses.pop() if len(masses) == 1 else 1.0)
+    flights = [derive_signals(f, mass) for f in flights]
+    dts = {round(f.dt_s, 9) for f in flights}
+    if len(dts) != 1:
+        raise ValueError(f"flights have different sample times {sorted(dts)}; resample them to one rate")
+    dt = dts.pop()
+    rng = np.random.default_rng(opts.seed)
+    summary = FitSummary()
+    subs = {}
+    for sub in SUBSYSTEMS:
+        method = opts.methods.get(sub, "both")
+        data = subsystem_io(flights_for(flights, sub), sub)
+        n = sum(len(y) for _, y in data)
+        row: dict[str, dict[str, Any]] = {}
+        progress(f"fit {sub}: {len(data)} record(s), {n} samples at {1 / dt:g} Hz")
+        # the process model is always fitted: it gives the dead time the GP's regressors need
+        if sub == "thrust" and opts.thrust_pm == "static":
+            pm = fit_static(data)
+        else:
+            pm = fit_fopdt(data, dt, opts.max_delay_s)
+        row["pm"] = {"params": pm.model.to_dict(), "stderr": pm.stderr, "rmse": pm.rmse, "fit_pct": pm.fit_pct}
+        progress(f"  pm  {_describe(pm.model, pm.stderr)}  free-run RMSE {pm.rmse:.4g} {UNIT[sub]}")
+        arx = fit_arx(data, dt, opts.max_delay_s)
+        row["arx"] = {"nk": arx.model.nk, "rmse": arx.rmse, "fit_pct": arx.fit_pct}
+        gp, gp_dt = None, dt
+        if method in ("gp", "both"):
+            td = pm.model.td_s if isinstance(pm.model, Fopdt) else 0.0
+            dec = max(1, int(opts.gp_decimate.get(sub, 1)))
+            progress(f"  gp  fitting NARX (L={opts.lags}, {1 / (dt * dec):g} Hz, dead time {td:.3f} s) ...")
+            g = fit_gp(data, dt, opts.lags, td, dec, opts.gp_n_max, opts.gp_hyper_subset,
+                       opts.gp_sparse_inducing, opts.gp_restarts, rng)
+            gp, gp_dt = g.model, g.dt_s
+            row["gp"] = {"n_train": g.n_train, "rmse": g.rmse, "fit_pct": g.fit_pct, "delay": g.model.delay,
+                         "sample_time_s": g.dt_s, "lags": opts.lags}
+            progress(f"  gp  N={g.n_train}  free-run RMSE {g.rmse:.4g} {UNIT[sub]}")
+        keep_pm = method in ("pm", "both")
+        fly = opts.fly.get(sub, "pm")
+        if fly == "gp" and gp is None:
+            fly = "pm"
+        if fly == "pm" and not keep_pm:
+            fly = "gp"
+        subs[sub] = Subsystem(fly, pm.model if keep_pm or fly == "pm" else None, gp, gp_dt, arx.model)
+        summary.rows[sub] = row
+    cfg = HybridConfig(**subs, mass_kg=mass, name=name, notes=notes)
+    return HybridVehicle(cfg), summary
+
+
+def _describe(m: Fopdt | StaticGain, se: dict[str, float]) -> str:
+    parts = []
+    for k, v in m.to_dict().items():
+        if k == "type":
+            parts.append(str(v))
+            continue
+        parts.append(f"{k}={v:.4g}" + (f"±{se[k]:.2g}" if k in se else ""))
+    return " ".join(parts)

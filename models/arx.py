@@ -13,6 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import lfilter
 
+from models.schema import Fields
+
 
 @dataclass(frozen=True)
 class Arx:
@@ -58,3 +60,13 @@ class Arx:
         zi = [-self.a1 * y[1] - self.a2 * y[0], -self.a2 * y[1]]
         y[2:], _ = lfilter([1.0], [1.0, self.a1, self.a2], w, zi=zi)
         return y
+
+    def to_dict(self) -> dict:
+        return {"a1": self.a1, "a2": self.a2, "b": self.b, "c": self.c, "nk": self.nk, "dt_s": self.dt_s}
+
+    @classmethod
+    def from_fields(cls, fl: Fields) -> "Arx":
+        m = cls(fl.get_float("a1"), fl.get_float("a2"), fl.get_float("b"), fl.get_float("c"),
+                fl.get_int("nk", min=1), fl.get_float("dt_s", positive=True))
+        fl.done()
+        return m

@@ -25,6 +25,7 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 from models import frames
+from models.arx import Arx
 from models.process import Fopdt, FopdtStepper, StaticGain
 from models.schema import Fields, SchemaError, check_document
 from models.vehicle import GRAVITY_M_S2, PilotCommand, VehicleState
@@ -43,6 +44,7 @@ class Subsystem:
     pm: Fopdt | StaticGain | None = None
     gp: Any = None
     gp_dt_s: float = 0.01  # the GP-NARX's sample time
+    arx: Arx | None = None  # the ARX baseline fitted with it: reported by validate, never flown
 
     def __post_init__(self) -> None:
         if self.use not in ("pm", "gp"):
@@ -56,6 +58,8 @@ class Subsystem:
             d["pm"] = self.pm.to_dict()
         if self.gp is not None:
             d["gp"] = {"sample_time_s": float(self.gp_dt_s), "narx": self.gp.to_dict()}
+        if self.arx is not None:
+            d["arx"] = self.arx.to_dict()
         return d
 
     @classmethod
@@ -77,12 +81,13 @@ class Subsystem:
 
             gf = fl.get_mapping("gp")
             gp_dt = gf.get_float("sample_time_s", positive=True)
-            gp = NarxModel.from_dict(gf.get_any("narx"), f"{source}: {gf.key('narx')}")
+            gp = NarxModel.from_dict(gf.get_any("narx"), source, gf.key("narx"))
             gf.done()
+        arx = Arx.from_fields(fl.get_mapping("arx")) if fl.has("arx") else None
         fl.done()
         if (pm if use == "pm" else gp) is None:
             raise fl.error("use", f"is {use!r} but the subsystem has no '{use}' model")
-        return cls(use, pm, gp, gp_dt)
+        return cls(use, pm, gp, gp_dt, arx)
 
 
 # ------------------------------------------------------------------ per-subsystem runners
@@ -132,33 +137,48 @@ class _FopdtRunner:
 
 
 class _NarxRunner:
-    """A discrete GP-NARX at its own sample time, interpolated for any caller dt."""
+    """A discrete GP-NARX at its own sample time, interpolated for any caller dt.
 
-    __slots__ = ("narx", "ts", "lags", "yh", "uh", "y_next", "phase", "need", "y")
+    Keeps the regressor [y(t-1)..y(t-L), u(t-1-d)..u(t-L-d)] (models.narx order) in plain
+    lists and calls the GP's fast single-point mean once per model sample.
+    """
+
+    __slots__ = ("narx", "gp", "ts", "lags", "delay", "yh", "uh", "x", "y_next", "phase", "need", "y")
 
     def __init__(self, narx: Any, ts: float):
+        import numpy as np  # only GP subsystems need numpy in the loop
+
         self.narx = narx
+        self.gp = narx.gp
         self.ts = float(ts)
         self.lags = int(narx.lags)
+        self.delay = int(narx.delay)
+        self.x = np.zeros(2 * self.lags)
         self.reset(0.0, 0.0)
 
     def reset(self, y0: float, u0: float) -> None:
         self.yh = [y0] * self.lags  # newest first: y[k], y[k-1], ...
-        self.uh = [u0] * self.lags  # newest first: u[k-1], u[k-2], ... until the next sample
+        self.uh = [u0] * (self.lags + self.delay)  # newest first, after the sample: u[k], u[k-1], ...
         self.y_next = y0
         self.y = y0
         self.phase = 0.0
         self.need = True
+
+    def _predict(self) -> float:
+        x, L, d = self.x, self.lags, self.delay
+        x[:L] = self.yh
+        x[L:] = self.uh[d:d + L]
+        return self.gp.predict_mean_one(x)
 
     def step(self, u: float, dt: float) -> float:
         ts = self.ts
         remaining = dt
         eps = 1e-9 * ts
         while True:
-            if self.need:  # at a sample instant t_k: u is u[k], predict y[k+1]
+            if self.need:  # at a sample instant t_k: u is u[k]; predict y[k+1]
                 self.uh.insert(0, u)
                 self.uh.pop()
-                self.y_next = self.narx.predict_next(self.yh, self.uh)
+                self.y_next = self._predict()
                 self.need = False
             take = min(remaining, ts - self.phase)
             self.phase += take
@@ -175,14 +195,18 @@ class _NarxRunner:
         return self.y
 
     def steady_output(self, u: float, iters: int = 400) -> float:
-        yh, uh = [self.yh[0]] * self.lags, [u] * self.lags
+        """Output after holding u for `iters` samples from the current output."""
+        self.reset(self.yh[0], u)
         for _ in range(iters):
-            y = self.narx.predict_next(yh, uh)
-            yh = [y] + yh[:-1]
-        return yh[0]
+            self.uh.insert(0, u)
+            self.uh.pop()
+            self.yh.insert(0, self._predict())
+            self.yh.pop()
+        return self.yh[0]
 
 
-def _runner(sub: Subsystem):
+def make_runner(sub: Subsystem):
+    """The stateful stepper flying this subsystem's `use` model (reset(y0, u0), step(u, dt))."""
     if sub.use == "gp":
         return _NarxRunner(sub.gp, sub.gp_dt_s)
     return _StaticRunner(sub.pm) if isinstance(sub.pm, StaticGain) else _FopdtRunner(sub.pm)
@@ -236,7 +260,7 @@ class HybridVehicle:
     def reset(self, initial_state: VehicleState | None = None) -> VehicleState:
         c = self.config
         s = initial_state or VehicleState()
-        self._runners = {n: _runner(c.subsystem(n)) for n in SUBSYSTEMS}
+        self._runners = {n: make_runner(c.subsystem(n)) for n in SUBSYSTEMS}
         roll, pitch, yaw = s.euler_rad
         airborne = s.pos_ned_m[2] < 0.0 or not s.on_ground
         if not airborne:

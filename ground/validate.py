@@ -1,0 +1,140 @@
+"""Validation: a model against a flight it was not fitted on (thesis Tables I and II).
+
+Table I: free-run RMSE (and fit %) of each subsystem, per method the model carries (process
+model, GP-NARX, and the ARX baseline stored with it), driven by the flight's recorded
+commands from the flight's first measured outputs.
+Table II: RMSE of the accelerations ax, ay, az (NED) when the whole hybrid vehicle is
+replayed open loop on the recorded commands — per method (every subsystem PM, every
+subsystem GP, and the mix the model flies).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ground.identify import (INPUT, OUTPUT, SUBSYSTEMS, UNIT, Uniform, derive_signals, fit_percent, rmse,
+                             simulate_subsystem)
+from models.hybrid import HybridVehicle
+from models.vehicle import PilotCommand, VehicleState
+
+ACC = ("ax_ned_m_s2", "ay_ned_m_s2", "az_ned_m_s2")
+ACC_LABEL = {"ax_ned_m_s2": "ax", "ay_ned_m_s2": "ay", "az_ned_m_s2": "az"}
+# Table I/II of the thesis (real UX-4001 Mini), the floors synthetic validation must beat
+THESIS = {
+    "table1": {"gp": {"roll": 1.84e-2, "pitch": 1.95e-2, "yaw_rate": 7.42e-2, "thrust": 0.262},
+               "pm": {"roll": 1.72e-2, "pitch": 1.73e-2, "yaw_rate": 7.42e-2, "thrust": 0.610}},
+    "table2": {"gp": {"ax": 0.268, "ay": 0.189, "az": 0.182}, "pm": {"ax": 0.213, "ay": 0.194, "az": 0.396}},
+}
+
+
+@dataclass
+class Report:
+    table1: dict[str, dict[str, dict[str, float]]] = field(default_factory=dict)  # sub -> method -> rmse/fit
+    table2: dict[str, dict[str, float]] = field(default_factory=dict)  # method -> ax/ay/az -> rmse
+    table2_note: str = ""
+    n_samples: int = 0
+    duration_s: float = 0.0
+    source: str = ""
+    # for plots: name -> (t, measured, {method: predicted})
+    traces: dict[str, tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]] = field(default_factory=dict)
+
+    def to_json(self) -> dict[str, Any]:
+        return {"source": self.source, "n_samples": self.n_samples, "duration_s": self.duration_s,
+                "units": {**UNIT, "ax": "m/s^2", "ay": "m/s^2", "az": "m/s^2"},
+                "table1": self.table1, "table2": self.table2, "table2_note": self.table2_note}
+
+    def text(self) -> str:
+        lines = [f"validation on {self.source}: {self.n_samples} samples, {self.duration_s:.1f} s",
+                 "", "Table I - free-run RMSE (fit %)"]
+        methods = [m for m in ("pm", "gp", "arx") if any(m in r for r in self.table1.values())]
+        head = f"{'method':<8}" + "".join(f"{s + ' [' + UNIT[s] + ']':>24}" for s in SUBSYSTEMS)
+        lines.append(head)
+        for m in methods:
+            cells = []
+            for s in SUBSYSTEMS:
+                r = self.table1.get(s, {}).get(m)
+                cells.append(f"{r['rmse']:>14.3e} ({r['fit_pct']:5.1f}%)" if r else f"{'-':>24}")
+            lines.append(f"{m:<8}" + "".join(f"{c:>24}" for c in cells))
+        lines += ["", "Table II - acceleration RMSE [m/s^2], hybrid vehicle replayed open loop"]
+        if self.table2:
+            lines.append(f"{'method':<8}" + "".join(f"{a:>12}" for a in ("ax", "ay", "az")))
+            for m, r in self.table2.items():
+                lines.append(f"{m:<8}" + "".join(f"{r[a]:>12.3e}" for a in ("ax", "ay", "az")))
+        if self.table2_note:
+            lines.append(self.table2_note)
+        return "\n".join(lines)
+
+
+def validate(vehicle: HybridVehicle, flight: Uniform, table2: bool = True) -> Report:
+    cfg = vehicle.config
+    f = derive_signals(flight, cfg.mass_kg)
+    dt = f.dt_s
+    rep = Report(n_samples=len(f), duration_s=float(f.t_s[-1] - f.t_s[0]) if len(f) else 0.0,
+                 source=str(f.meta.get("source", "flight")))
+    for sub in SUBSYSTEMS:
+        if not (f.has(INPUT[sub]) and f.has(OUTPUT[sub])):
+            continue
+        u, y = f.cols[INPUT[sub]], f.cols[OUTPUT[sub]]
+        s = cfg.subsystem(sub)
+        preds: dict[str, np.ndarray] = {}
+        if s.pm is not None:
+            preds["pm"] = s.pm.simulate(u, dt, float(y[0]))
+        if s.gp is not None:
+            preds["gp"] = simulate_subsystem(s, "gp", u, y, dt)
+        if s.arx is not None and abs(s.arx.dt_s - dt) < 1e-9:
+            preds["arx"] = s.arx.simulate(u, float(y[0]), float(y[1]))
+        rep.table1[sub] = {m: {"rmse": rmse(p, y), "fit_pct": fit_percent(p, y)} for m, p in preds.items()}
+        rep.traces[sub] = (f.t_s, y, preds)
+    if not table2:
+        rep.table2_note = "(Table II not computed)"
+    elif not all(f.has(a) for a in ACC):
+        rep.table2_note = ("(Table II needs ax/ay/az_ned_m_s2 in the flight; this one has no "
+                           "world-frame accelerations, e.g. no motion capture or GPS)")
+    elif not all(f.has(INPUT[s]) for s in SUBSYSTEMS) or not f.has("roll_rad"):
+        rep.table2_note = "(Table II needs all four commands and the attitude)"
+    else:
+        variants = {"pm": {s: "pm" for s in SUBSYSTEMS if cfg.subsystem(s).pm is not None},
+                    "gp": {s: "gp" for s in SUBSYSTEMS if cfg.subsystem(s).gp is not None}}
+        flown = {s: cfg.subsystem(s).use for s in SUBSYSTEMS}
+        accs: dict[str, np.ndarray] = {}
+        for m, use in variants.items():
+            if len(use) == len(SUBSYSTEMS) and use != flown:
+                accs[m] = replay(vehicle.with_use(use), f)
+        accs["hybrid"] = replay(vehicle, f)
+        for m, a in accs.items():
+            rep.table2[m] = {ACC_LABEL[n]: rmse(a[:, i], f.cols[n]) for i, n in enumerate(ACC)}
+        for i, n in enumerate(ACC):
+            rep.traces[ACC_LABEL[n]] = (f.t_s, f.cols[n], {m: a[:, i] for m, a in accs.items()})
+    return rep
+
+
+def replay(vehicle: HybridVehicle, f: Uniform) -> np.ndarray:
+    """Accelerations (n, 3) of the vehicle flown open loop on the flight's commands.
+
+    Row k is the state at t_k (command k is then held over the next interval), matching the
+    recording convention. The start is lifted 10 km: position is not compared, and an open
+    loop replay must not hit the ground and stop.
+    """
+    from models import frames
+
+    c = f.cols
+    n = len(f)
+    dt = f.dt_s
+    q0 = frames.quat_from_euler(float(c["roll_rad"][0]), float(c["pitch_rad"][0]),
+                                float(c["yaw_rad"][0]) if "yaw_rad" in c else 0.0)
+    vel = tuple(float(c[k][0]) for k in ("vx_ned_m_s", "vy_ned_m_s", "vz_ned_m_s")) \
+        if all(k in c for k in ("vx_ned_m_s", "vy_ned_m_s", "vz_ned_m_s")) else (0.0, 0.0, 0.0)
+    omega = tuple(float(c[k][0]) for k in ("p_rad_s", "q_rad_s", "r_rad_s")) \
+        if all(k in c for k in ("p_rad_s", "q_rad_s", "r_rad_s")) else (0.0, 0.0, 0.0)
+    s = vehicle.reset(VehicleState(pos_ned_m=(0.0, 0.0, -1.0e4), vel_ned_m_s=vel, q_wxyz=q0,
+                                   omega_frd_rad_s=omega, on_ground=False))
+    out = np.empty((n, 3))
+    cmds = np.column_stack([c[INPUT[s_]] for s_ in SUBSYSTEMS])
+    for k in range(n):
+        out[k] = s.acc_ned_m_s2
+        r, p, y, t = cmds[k]
+        s = vehicle.step(PilotCommand(float(r), float(p), float(y), float(t)), dt)
+    return out
