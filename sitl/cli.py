@@ -1,0 +1,111 @@
+"""`mavquad sitl` / `python -m sitl`: run the emulator on a model, as a MAVLink vehicle on UDP."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from models.schema import SchemaError
+from sitl.config import PERSONALITIES, Endpoint, Home, load_config, with_overrides
+
+
+def _param(text: str) -> tuple[str, float]:
+    name, sep, value = text.partition("=")
+    if not sep:
+        raise argparse.ArgumentTypeError(f"--param {text!r}: expected NAME=VALUE")
+    try:
+        return name.strip().upper(), float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--param {text!r}: VALUE must be a number") from None
+
+
+def _home(text: str) -> Home:
+    try:
+        lat, lon, alt = (float(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--home {text!r}: expected LAT,LON,ALT") from None
+    return Home(lat, lon, alt)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.description = ("Run a vehicle model as a MAVLink quadrotor on UDP. MAVProxy: "
+                     "mavproxy.py --master=udpout:127.0.0.1:14560 ; QGroundControl listens on 14550 and "
+                     "MAVSDK on 14540, both pushed to by default. Flags override the config file.")
+    p.add_argument("--config", help="YAML config (kind sitl_config); default sitl/data/sitl_default.yaml")
+    p.add_argument("--model", help="model YAML (physics/hybrid/augmented); 'default' = bundled default model")
+    p.add_argument("--rate", type=float, dest="rate_hz", help="physics/control rate [Hz] (default 400)")
+    p.add_argument("--speedup", type=float, help="run N times faster than real time (sleep-debt paced)")
+    p.add_argument("--lockstep", action="store_true", default=None,
+                   help="step as fast as the CPU allows; SYSTEM_TIME from a fixed epoch (deterministic)")
+    p.add_argument("--duration", type=float, dest="duration_s", help="stop after this much simulated time [s]")
+    p.add_argument("--seed", type=int, help="random seed (sensor noise)")
+    p.add_argument("--sysid", type=int, dest="system_id", help="MAVLink system id of the vehicle (default 1)")
+    p.add_argument("--personality", choices=PERSONALITIES,
+                   help="ardupilot (ArduCopter modes, C-cast params) or px4 (PX4 modes, bytewise params)")
+    p.add_argument("--home", type=_home, help="home LAT,LON,ALT (degrees, metres above the WGS-84 ellipsoid)")
+    p.add_argument("--bind", help="HOST:PORT to listen on (default 127.0.0.1:14560; 0.0.0.0 only when asked)")
+    p.add_argument("--target", action="append", metavar="HOST:PORT",
+                   help="push telemetry here (repeatable; replaces the defaults 127.0.0.1:14550 and :14540)")
+    p.add_argument("--no-targets", action="store_true", help="push nowhere; only answer peers that send to us")
+    p.add_argument("--mavlink1", action="store_true", help="send MAVLink 1 (both versions are always read)")
+    p.add_argument("--log", help="write every packet sent and received to this .tlog (overwrites)")
+    p.add_argument("--params-file", dest="params_file",
+                   help="parameters file: read at start if present, written on MAV_CMD_PREFLIGHT_STORAGE")
+    p.add_argument("--script", help="timed input messages (YAML kind sitl_script) injected as if received")
+    p.add_argument("--param", action="append", type=_param, metavar="NAME=VALUE",
+                   help="set a parameter at start, e.g. SR_ATT_HZ=100, RC_OVERRIDE_TIME=1 (repeatable)")
+    p.add_argument("--list-params", action="store_true", help="print the parameter table and exit")
+    p.add_argument("--json", action="store_true", help="on exit, print a JSON summary of the run")
+
+
+def config_from_args(args: argparse.Namespace):
+    cfg = load_config(args.config)
+    targets = None
+    if args.no_targets:
+        targets = ()
+    elif args.target:
+        targets = tuple(Endpoint.parse(t, "--target") for t in args.target)
+    return with_overrides(
+        cfg, model=args.model, rate_hz=args.rate_hz, speedup=args.speedup, lockstep=args.lockstep,
+        duration_s=args.duration_s, seed=args.seed, system_id=args.system_id, personality=args.personality,
+        home=args.home, bind=Endpoint.parse(args.bind, "--bind") if args.bind else None, targets=targets,
+        mavlink_version=1 if args.mavlink1 else None, log=args.log, params_file=args.params_file,
+        script=args.script, params=dict(args.param or []))
+
+
+def run(args: argparse.Namespace) -> int:
+    from ground.cli import CliError
+    from sitl.emulator import Emulator
+
+    try:
+        cfg = config_from_args(args)
+    except SchemaError as e:
+        raise CliError(str(e)) from None
+    if args.list_params:
+        from models.loader import load_model
+        from sitl.params import build_store
+
+        m = load_model(cfg.model_path())
+        store, _ = build_store(cfg.personality, m.to_dict() if hasattr(m, "to_dict") else None)
+        for n in store.names:
+            d = store.defs[n]
+            print(f"{n:<17}{store[n]:>14g}  {d.doc}")
+        return 0
+    try:
+        emu = Emulator(cfg)
+    except OSError as e:
+        raise CliError(f"cannot open the link on {cfg.bind}: {e.strerror or e}") from None
+    mode = "lockstep" if cfg.lockstep else f"{cfg.speedup:g}x real time"
+    print(f"sitl: {cfg.personality} quad, sysid {cfg.system_id}, model {emu.model_path}, {cfg.rate_hz:g} Hz, {mode}; "
+          f"listening on {emu.link.local_addr[0]}:{emu.link.local_addr[1]}, pushing to "
+          f"{', '.join(str(t) for t in cfg.targets) or 'nobody'}", file=sys.stderr)
+    try:
+        emu.run()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        emu.close()
+    if args.json:
+        print(json.dumps(emu.summary()))
+    return 0

@@ -1,0 +1,366 @@
+"""The emulator loop: clock -> link input -> vehicle -> model step -> telemetry -> link.
+
+One tick: take what arrived (and due scripted input), let the vehicle decide the pilot
+command, step the model by dt = 1 / rate, then send the telemetry due at this tick. Every
+packet sent or received is written to the tlog with the *simulated* time, so a lockstep run
+with the same seed and script produces the same bytes.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ground.tlog import TlogWriter
+from models import frames
+from models.loader import load_model
+from models.schema import Fields, SchemaError, load_document
+from models.vehicle import VehicleModel, VehicleState
+from sitl import battery, codec, params as P, telemetry
+from sitl.clock import Clock
+from sitl.codec import Msg
+from sitl.config import SitlConfig
+from sitl.link import SCRIPT_PEER, Packer, UdpLink, complete_fields, message_name
+from sitl.personality import PERSONALITIES, Mode
+from sitl.vehicle import Vehicle
+
+LOCKSTEP_EPOCH_UNIX_S = 1_767_225_600  # 2026-01-01: SYSTEM_TIME base when no wall clock is used
+PARAMS_PER_TICK = 8
+SCRIPT_KIND = "sitl_script"
+
+
+@dataclass(frozen=True)
+class ScriptEvent:
+    t_s: float
+    msg: Msg
+    src_system: int
+    src_component: int
+
+
+def load_script(path: str | Path, system_id: int) -> list[ScriptEvent]:
+    """Timed input messages: events: [{t_s, name, fields, src_system?, src_component?}].
+    Missing fields are 0; target_system/target_component default to this vehicle."""
+    doc = load_document(path, SCRIPT_KIND)
+    top = Fields(doc, str(path))
+    top.get_str("kind")
+    if top.get_int("schema_version") != 1:
+        raise top.error("schema_version", "this version reads 1")
+    raw = top.get_any("events")
+    top.done()
+    if not isinstance(raw, list):
+        raise SchemaError(f"{path}: 'events' must be a list")
+    out = []
+    for i, ev in enumerate(raw):
+        f = Fields(ev, str(path), f"events[{i}]")
+        t = f.get_float("t_s", min=0.0)
+        name = f.get_str("name").upper()
+        fields = f.get_any("fields", {}) or {}
+        src_s = f.get_int("src_system", 255, min=1, max=255)
+        src_c = f.get_int("src_component", 190, min=0, max=255)
+        f.done()
+        if not isinstance(fields, dict):
+            raise f.error("fields", "must be a mapping")
+        try:
+            known = complete_fields(name, {})
+            fields = {**{k: v for k, v in (("target_system", system_id), ("target_component", 1)) if k in known},
+                      **fields}
+            full = complete_fields(name, fields)
+        except KeyError as e:
+            raise f.error("name", str(e.args[0])) from None
+        out.append(ScriptEvent(t, Msg(name, full), src_s, src_c))
+    return sorted(out, key=lambda e: e.t_s)
+
+
+def _finite_state(s: VehicleState) -> bool:
+    return all(math.isfinite(v) for v in (*s.pos_ned_m, *s.vel_ned_m_s, *s.q_wxyz, *s.omega_frd_rad_s, s.thrust_n))
+
+
+class Emulator:
+    def __init__(self, cfg: SitlConfig, model: VehicleModel | None = None, link: UdpLink | None = None):
+        self.cfg = cfg
+        self.pers = PERSONALITIES[cfg.personality]
+        self.home = cfg.home.tuple
+        self.model_path = str(cfg.model_path())
+        model = model if model is not None else load_model(self.model_path)
+        model.reset()
+        model_doc = model.to_dict() if hasattr(model, "to_dict") else None
+        self.params, model_names = P.build_store(self.pers.name, model_doc)
+        self.clock = Clock(cfg.rate_hz, cfg.speedup, cfg.lockstep)
+        self.dt = self.clock.dt
+        self.rng = np.random.default_rng(cfg.seed)
+        self.link = link or UdpLink(cfg.bind.addr, tuple(t.addr for t in cfg.targets), cfg.system_id, 1,
+                                    cfg.mavlink_version, cfg.max_peers)
+        self.sched = telemetry.Scheduler(cfg.rate_hz, {n: self.params[telemetry.rate_param(n)]
+                                                        for n in telemetry.STREAM_NAMES})
+        self.vehicle = Vehicle(self.pers, model, self.params, model_names, self.home, cfg.system_id, self.send,
+                               self._message_interval, self._request_message, self._data_stream, cfg.params_file)
+        self.params.observers.append(self._param_changed)
+        for name, value in cfg.params.items():
+            why = self.params.set(name, value)
+            if why:
+                raise SchemaError(f"config params: {why}")
+        if cfg.params_file and Path(cfg.params_file).exists():
+            for problem in self.params.load(cfg.params_file):
+                self.vehicle.status(codec.MAV_SEVERITY_WARNING, problem)
+        self.log = TlogWriter(cfg.log, overwrite=True) if cfg.log else None
+        self.script = load_script(cfg.script, cfg.system_id) if cfg.script else []
+        self._script_i = 0
+        self._script_packers: dict[tuple[int, int], Packer] = {}
+        self.battery = battery.BatteryState()
+        self.epoch_unix_s = LOCKSTEP_EPOCH_UNIX_S if cfg.lockstep else time.time()
+        self.nonfinite_steps = 0
+        self.busy_frac = 0.0
+        self._stop = threading.Event()
+        self._rotor_max = float(getattr(getattr(model, "params", None), "rotor_speed_max_rad_s", 1000.0))
+
+    # ------------------------------------------------------------------ output
+    def send(self, msg: Msg, peer=None) -> None:
+        data = self.link.send(msg, peer)
+        if self.log is not None:
+            self.log.write(self.clock.time_us, data)
+
+    def _send_bytes(self, data: bytes, peers) -> None:
+        for p in peers:
+            self.link.send_bytes(data, p)
+        if self.log is not None:
+            self.log.write(self.clock.time_us, data)
+
+    # ------------------------------------------------------------------ vehicle callbacks
+    def _param_changed(self, name: str, value: float) -> None:
+        if name.startswith("SR_"):
+            for n in telemetry.STREAM_NAMES:
+                if telemetry.rate_param(n) == name:
+                    self.sched.set_default(n, value)
+
+    def _message_interval(self, msg_id: int, interval_us: int | None, peer) -> int:
+        name = message_name(msg_id)
+        if name not in telemetry.STREAM_KEYS:
+            return codec.MAV_RESULT_DENIED
+        if interval_us is None:  # GET_MESSAGE_INTERVAL
+            hz = self.sched.rate_hz_of(peer, name)
+            self.send(codec.message_interval(msg_id, int(round(1e6 / hz)) if hz > 0 else -1), peer)
+            return codec.MAV_RESULT_ACCEPTED
+        if interval_us == -1:
+            self.sched.set_rate(peer, name, 0.0)
+        elif interval_us == 0:
+            self.sched.set_rate(peer, name, None)
+        elif interval_us > 0:
+            self.sched.set_rate(peer, name, min(self.cfg.rate_hz, 1e6 / interval_us))
+        else:
+            return codec.MAV_RESULT_DENIED
+        return codec.MAV_RESULT_ACCEPTED
+
+    def _request_message(self, msg_id: int, peer) -> bool:
+        name = message_name(msg_id)
+        if name == "AUTOPILOT_VERSION":
+            msg = codec.autopilot_version(self.pers.capabilities(), self.pers.flight_sw_version,
+                                          0x4D51000000000000 | self.cfg.system_id)
+        elif name in telemetry.STREAM_KEYS:
+            msg = self.build(name)
+        else:
+            return False
+        self.send(msg, peer)
+        return True
+
+    def _data_stream(self, stream_id: int, rate_hz: int, start: int, peer) -> None:
+        self.sched.set_stream(peer, stream_id, float(rate_hz), bool(start))
+
+    # ------------------------------------------------------------------ telemetry
+    def _alt_amsl(self, s: VehicleState) -> float:
+        return self.home[2] - s.pos_ned_m[2]
+
+    def _sensors(self) -> tuple[int, int, int]:
+        v = self.vehicle
+        present = (codec.SENSOR_GYRO | codec.SENSOR_ACCEL | codec.SENSOR_MAG | codec.SENSOR_BARO | codec.SENSOR_GPS
+                   | codec.SENSOR_RATE_CONTROL | codec.SENSOR_ATTITUDE_STAB | codec.SENSOR_YAW_POSITION
+                   | codec.SENSOR_Z_CONTROL | codec.SENSOR_XY_CONTROL | codec.SENSOR_MOTOR_OUTPUTS
+                   | codec.SENSOR_RC_RECEIVER | codec.SENSOR_AHRS | codec.SENSOR_BATTERY | codec.SENSOR_PREARM_CHECK)
+        enabled = present
+        if not v.armed:
+            enabled &= ~codec.SENSOR_MOTOR_OUTPUTS
+        health = present
+        if v.stick_input() is None:
+            health &= ~codec.SENSOR_RC_RECEIVER
+        if v.prearm_problems():
+            health &= ~codec.SENSOR_PREARM_CHECK
+        return present, enabled, health
+
+    def _throttle(self) -> float:
+        return self.vehicle.cmd.thrust_norm
+
+    def _landed_state(self) -> int:
+        v = self.vehicle
+        if v.landed:
+            return codec.MAV_LANDED_STATE_ON_GROUND
+        if v.mode == Mode.LAND or v._auto.landing or (v.mode == Mode.RTL and v._rtl_phase == 3):
+            return codec.MAV_LANDED_STATE_LANDING
+        if v.mode == Mode.TAKEOFF:
+            return codec.MAV_LANDED_STATE_TAKEOFF
+        return codec.MAV_LANDED_STATE_IN_AIR
+
+    def _servo_pwm(self, s: VehicleState) -> list[int]:
+        # thrust ~ omega^2: report PWM linear in thrust, as an ESC with thrust linearisation
+        return [int(1000 + 1000 * min(1.0, (w / self._rotor_max) ** 2)) for w in s.rotor_rad_s]
+
+    def rejects(self) -> tuple[int, int, int, int, int]:
+        """errors_comm and errors_count1..4 of SYS_STATUS: total; bad CRC; framing (garbage,
+        truncated); wrong target; unusable values (NaN, bad quaternion, out-of-range PWM)."""
+        st, c = self.link.stats, self.vehicle.counters
+        framing = st.rx_bad_data + st.rx_truncated
+        total = st.rx_bad_crc + framing + c.wrong_target + c.invalid
+        return total, st.rx_bad_crc, framing, c.wrong_target, c.invalid
+
+    def build(self, name: str) -> Msg:
+        v, s, clk = self.vehicle, self.vehicle.state, self.clock
+        ms, us = clk.time_ms, clk.time_us
+        if name == "HEARTBEAT":
+            status = codec.MAV_STATE_CRITICAL if (v.rc_failsafe or v.gcs_failsafe or v.target_failsafe) and v.armed \
+                else codec.MAV_STATE_ACTIVE if v.armed else codec.MAV_STATE_STANDBY
+            return codec.heartbeat(self.pers.autopilot, self.pers.base_mode(v.mode, v.armed),
+                                   self.pers.custom_mode(v.mode), status)
+        if name == "ATTITUDE":
+            return codec.attitude(ms, s)
+        if name == "ATTITUDE_QUATERNION":
+            return codec.attitude_quaternion(ms, s)
+        if name == "LOCAL_POSITION_NED":
+            return codec.local_position_ned(ms, s)
+        if name == "GLOBAL_POSITION_INT":
+            return codec.global_position_int(ms, s, self.home)
+        if name == "GPS_RAW_INT":
+            sd = self.cfg.noise.gps_m
+            off = tuple(self.rng.normal(0.0, sd, 3)) if sd > 0 else (0.0, 0.0, 0.0)
+            return codec.gps_raw_int(us, s, self.home, off)
+        if name == "HIGHRES_IMU":
+            n = self.cfg.noise
+            g = tuple(self.rng.normal(0.0, n.gyro_rad_s, 3)) if n.gyro_rad_s > 0 else (0.0, 0.0, 0.0)
+            a = tuple(self.rng.normal(0.0, n.accel_m_s2, 3)) if n.accel_m_s2 > 0 else (0.0, 0.0, 0.0)
+            return codec.highres_imu(us, s, self._alt_amsl(s), g, a)
+        if name == "VFR_HUD":
+            return codec.vfr_hud(s, self._alt_amsl(s), int(round(self._throttle() * 100)))
+        if name == "ATTITUDE_TARGET":
+            c = v.cmd
+            q = frames.quat_from_euler(c.roll_ref_rad, c.pitch_ref_rad, s.euler_rad[2])
+            return codec.attitude_target(ms, codec.ATT_IGNORE_ROLL_RATE | codec.ATT_IGNORE_PITCH_RATE, q,
+                                         (0.0, 0.0, c.yaw_rate_ref_rad_s), c.thrust_norm)
+        if name == "RC_CHANNELS":
+            pwm = v.sticks.pwm_all(v.t, v.p["RC_OVERRIDE_TIME"], 8)
+            return codec.rc_channels(ms, pwm if any(pwm) else [], 255)
+        if name == "SERVO_OUTPUT_RAW":
+            return codec.servo_output_raw(us, self._servo_pwm(s))
+        if name == "BATTERY_STATUS":
+            cap, cells = v.p["BATT_CAPACITY"], int(v.p["BATT_CELLS"])
+            return codec.battery_status(battery.voltage_v(self.battery, cap, cells), self.battery.current_a,
+                                        self.battery.consumed_mah, int(100 * battery.remaining_frac(self.battery, cap)),
+                                        cells)
+        if name == "HOME_POSITION":
+            return codec.home_position(self.home, us)
+        if name == "EXTENDED_SYS_STATE":
+            return codec.extended_sys_state(self._landed_state())
+        if name == "SYSTEM_TIME":
+            return codec.system_time(int(self.epoch_unix_s * 1e6) + us, ms)
+        if name == "TIMESYNC":
+            return codec.timesync(0, us * 1000)
+        if name == "MISSION_CURRENT":
+            return codec.mission_current(v.mission.current, len(v.mission.items))
+        if name == "SYS_STATUS":
+            present, enabled, health = self._sensors()
+            st = self.link.stats
+            errors = self.rejects()
+            seen = st.rx_packets + errors[0]
+            drop = int(10000 * errors[0] / seen) if seen else 0
+            cap, cells = v.p["BATT_CAPACITY"], int(v.p["BATT_CELLS"])
+            return codec.sys_status(present, enabled, health, int(1000 * self.busy_frac),
+                                    battery.voltage_v(self.battery, cap, cells), self.battery.current_a,
+                                    int(100 * battery.remaining_frac(self.battery, cap)), drop, errors)
+        raise KeyError(name)
+
+    # ------------------------------------------------------------------ loop
+    def _inject_script(self, t: float) -> None:
+        while self._script_i < len(self.script) and self.script[self._script_i].t_s <= t + 1e-12:
+            ev = self.script[self._script_i]
+            self._script_i += 1
+            key = (ev.src_system, ev.src_component)
+            packer = self._script_packers.get(key)
+            if packer is None:
+                packer = self._script_packers[key] = Packer(ev.src_system, ev.src_component, 2)
+            for inb in self.link.inject(packer.pack(ev.msg), SCRIPT_PEER):
+                self._receive(inb)
+
+    def _receive(self, inb) -> None:
+        if self.log is not None:
+            self.log.write(self.clock.time_us, inb.raw)
+        self.vehicle.handle(inb.msg, inb.src_system, inb.src_component, inb.peer)
+
+    def step(self) -> None:
+        """One tick."""
+        v = self.vehicle
+        t = self.clock.t_s
+        if self.script:
+            self._inject_script(t)
+        for inb in self.link.poll():
+            self._receive(inb)
+        cmd = v.update(t, self.dt)
+        state = v.model.step(cmd, self.dt)
+        if not _finite_state(state):  # a model blew up: never let NaN reach the wire
+            self.nonfinite_steps += 1
+            state = v.model.reset(v.state)
+        v.after_step(state)
+        self.battery = battery.step(self.battery, battery.current_for_thrust(cmd.thrust_norm, v.armed), self.dt)
+        tick = self.clock.advance()
+        if v.param_queue:
+            peer, names = v.param_queue[0]
+            for name in names[:PARAMS_PER_TICK]:
+                self.send(v.param_msg(name), peer)
+            del names[:PARAMS_PER_TICK]
+            if not names:
+                v.param_queue.pop(0)
+        peers = self.link.peers
+        if v.mode_changed:  # clients (MAVSDK) watch the heartbeat for mode changes: tell them now
+            v.mode_changed = False
+            self._send_bytes(self.link.pack(self.build("HEARTBEAT")), peers)
+        for name, to in self.sched.due(tick, peers).items():
+            if name == "SERVO_OUTPUT_RAW" and not v.state.rotor_rad_s:
+                continue
+            self._send_bytes(self.link.pack(self.build(name)), to)
+
+    def run(self, duration_s: float | None = None) -> None:
+        """Run until stop(), or for duration_s of simulated time (config duration if None)."""
+        dur = self.cfg.duration_s if duration_s is None else duration_s
+        end_tick = self.clock.tick + int(round(dur * self.cfg.rate_hz)) if dur > 0 else None
+        busy = 0.0
+        window_start = time.perf_counter()
+        while not self._stop.is_set() and (end_tick is None or self.clock.tick < end_tick):
+            t0 = time.perf_counter()
+            self.step()
+            busy += time.perf_counter() - t0
+            if not self.cfg.lockstep:
+                now = time.perf_counter()
+                if now - window_start >= 1.0:
+                    self.busy_frac = min(1.0, busy / (now - window_start))
+                    busy, window_start = 0.0, now
+                self.clock.wait_for_next()
+
+    def stop(self) -> None:
+        self._stop.set()
+
+    def close(self) -> None:
+        if self.log is not None:
+            self.log.close()
+        self.link.close()
+
+    def start_thread(self, duration_s: float | None = None) -> threading.Thread:
+        th = threading.Thread(target=self.run, args=(duration_s,), daemon=True, name="sitl")
+        th.start()
+        return th
+
+    def summary(self) -> dict[str, Any]:
+        st = self.link.stats
+        return {"t_s": self.clock.t_s, "ticks": self.clock.tick, "rx_packets": st.rx_packets,
+                "tx_packets": st.tx_packets, "rejects": self.rejects()[0], "overruns": self.clock.overruns,
+                "nonfinite_steps": self.nonfinite_steps}

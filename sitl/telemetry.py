@@ -1,0 +1,118 @@
+"""Telemetry scheduler: per-peer, per-message intervals counted in ticks.
+
+Every peer starts from the default rates (parameters SR_<KEY>_HZ). SET_MESSAGE_INTERVAL and
+REQUEST_DATA_STREAM change only the asking peer's table, so one GCS asking for 4 Hz never
+slows another's 50 Hz. A message of interval n ticks is due when tick % n == phase(message),
+the same phase for every peer, so a message built once serves all peers due on that tick
+and different messages are spread over different ticks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Iterable
+
+# name, short key (parameter SR_<key>_HZ), default rate [Hz], REQUEST_DATA_STREAM group
+STREAMS: tuple[tuple[str, str, float, int], ...] = (
+    ("HEARTBEAT", "HB", 1.0, -1),  # never part of a stream group: always 1 Hz unless set
+    ("SYS_STATUS", "SYS", 2.0, 2),
+    ("ATTITUDE", "ATT", 50.0, 10),
+    ("ATTITUDE_QUATERNION", "ATTQ", 50.0, 10),
+    ("LOCAL_POSITION_NED", "LPOS", 50.0, 6),
+    ("GLOBAL_POSITION_INT", "GPOS", 50.0, 6),
+    ("GPS_RAW_INT", "GPS", 5.0, 2),
+    ("HIGHRES_IMU", "IMU", 50.0, 1),
+    ("VFR_HUD", "HUD", 10.0, 11),
+    ("ATTITUDE_TARGET", "ATGT", 10.0, 4),
+    ("RC_CHANNELS", "RC", 5.0, 3),
+    ("SERVO_OUTPUT_RAW", "SERVO", 10.0, 3),
+    ("BATTERY_STATUS", "BATT", 1.0, 12),
+    ("HOME_POSITION", "HOME", 0.2, 12),
+    ("EXTENDED_SYS_STATE", "EXTS", 2.0, 2),
+    ("SYSTEM_TIME", "SYST", 1.0, 12),
+    ("TIMESYNC", "TSYNC", 0.2, 12),
+    ("MISSION_CURRENT", "MCUR", 1.0, 2),
+)
+STREAM_NAMES = tuple(s[0] for s in STREAMS)
+STREAM_KEYS = {s[0]: s[1] for s in STREAMS}
+DEFAULT_HZ = {s[0]: s[2] for s in STREAMS}
+MAV_DATA_STREAM_ALL = 0
+STREAM_GROUPS: dict[int, tuple[str, ...]] = {}
+for _name, _key, _hz, _group in STREAMS:
+    if _group >= 0:
+        STREAM_GROUPS.setdefault(_group, ())
+        STREAM_GROUPS[_group] += (_name,)
+
+
+def rate_param(name: str) -> str:
+    return f"SR_{STREAM_KEYS[name]}_HZ"
+
+
+@dataclass
+class _Entry:
+    interval_ticks: int  # 0 = off
+    phase: int
+
+
+class Scheduler:
+    def __init__(self, rate_hz: float, default_hz: dict[str, float]):
+        self.rate_hz = rate_hz
+        self._phase = {n: (i * 7) for i, n in enumerate(STREAM_NAMES)}
+        self.default_hz = dict(default_hz)
+        self._tables: dict[tuple, dict[str, _Entry]] = {}
+        self._custom: dict[tuple, set[str]] = {}  # entries a peer set itself (defaults don't touch)
+
+    def interval_ticks(self, hz: float) -> int:
+        if not hz > 0.0:
+            return 0
+        return max(1, int(round(self.rate_hz / hz)))
+
+    def _entry(self, name: str, hz: float) -> _Entry:
+        n = self.interval_ticks(hz)
+        return _Entry(n, self._phase[name] % n if n else 0)
+
+    def table(self, peer) -> dict[str, _Entry]:
+        t = self._tables.get(peer)
+        if t is None:
+            t = self._tables[peer] = {n: self._entry(n, self.default_hz.get(n, 0.0)) for n in STREAM_NAMES}
+            self._custom[peer] = set()
+        return t
+
+    def set_default(self, name: str, hz: float) -> None:
+        """A changed SR_*_HZ parameter: applies to every peer that has not set its own."""
+        self.default_hz[name] = hz
+        for peer, t in self._tables.items():
+            if name not in self._custom[peer]:
+                t[name] = self._entry(name, hz)
+
+    def set_rate(self, peer, name: str, hz: float | None) -> None:
+        """hz None = back to the default; 0 = off."""
+        t = self.table(peer)
+        if hz is None:
+            t[name] = self._entry(name, self.default_hz.get(name, 0.0))
+            self._custom[peer].discard(name)
+        else:
+            t[name] = self._entry(name, hz)
+            self._custom[peer].add(name)
+
+    def rate_hz_of(self, peer, name: str) -> float:
+        n = self.table(peer)[name].interval_ticks
+        return self.rate_hz / n if n else 0.0
+
+    def set_stream(self, peer, stream_id: int, hz: float, on: bool) -> None:
+        names: Iterable[str] = STREAM_NAMES[1:] if stream_id == MAV_DATA_STREAM_ALL else STREAM_GROUPS.get(stream_id, ())
+        for name in names:
+            self.set_rate(peer, name, hz if on and hz > 0 else 0.0)
+
+    def due(self, tick: int, peers: Iterable) -> dict[str, list]:
+        """message name -> peers it is due for at this tick."""
+        out: dict[str, list] = {}
+        for peer in peers:
+            for name, e in self.table(peer).items():
+                if e.interval_ticks and tick % e.interval_ticks == e.phase:
+                    out.setdefault(name, []).append(peer)
+        return out
+
+    def forget(self, peer) -> None:
+        self._tables.pop(peer, None)
+        self._custom.pop(peer, None)

@@ -1,0 +1,1064 @@
+"""The autopilot: arming, modes, failsafes, input arbitration, commands, parameters.
+
+It talks to the outside through `send(msg, peer)` (peer None = every peer) and decoded
+messages; it never sees sockets or pymavlink. Each tick the emulator calls
+`handle(inbound)` for what arrived, then `update(t, dt)` for the pilot command the model
+flies, then `after_step(state)`.
+
+Which input wins (by mode):
+- STABILIZE / ALT_HOLD / LOITER (PX4 MANUAL, ALTCTL, POSCTL): the sticks, i.e. the latest
+  RC_CHANNELS_OVERRIDE or MANUAL_CONTROL per channel. Setpoints are ignored.
+- GUIDED (PX4 OFFBOARD): the most recent setpoint, attitude (SET_ATTITUDE_TARGET) or
+  position/velocity (SET_POSITION_TARGET_LOCAL_NED, NAV_TAKEOFF, DO_REPOSITION); sticks
+  are ignored. GUIDED_NOGPS: attitude setpoints only.
+- AUTO / RTL / LAND / HOLD / TAKEOFF: the autopilot itself; sticks and setpoints ignored.
+Failsafes (actions are parameters): RC loss in a stick mode (FS_RC_ACT), setpoint loss in
+GUIDED/OFFBOARD (GUID_TIMEOUT / COM_OF_LOSS_T, FS_TGT_ACT), GCS heartbeat loss
+(FS_GCS_TIMEOUT, FS_GCS_ACT; only once a GCS heartbeat has been seen).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Callable
+
+from models import frames
+from models.pid import PidGains
+from models.position import PositionController, PositionGains, PositionTarget
+from models.vehicle import PilotCommand, VehicleModel, VehicleState
+from sitl import codec, mission, params as P
+from sitl.codec import Command, Msg, Reject
+from sitl.personality import STICK_MODES, Mode, Personality
+from sitl.sticks import StickInput, Sticks
+
+NAN = float("nan")
+FORCE_MAGIC = 21196
+
+MAV_CMD_NAV_RETURN_TO_LAUNCH = 20
+MAV_CMD_NAV_LAND = 21
+MAV_CMD_NAV_TAKEOFF = 22
+MAV_CMD_DO_SET_MODE = 176
+MAV_CMD_DO_REPOSITION = 192
+MAV_CMD_DO_SET_MISSION_CURRENT = 224
+MAV_CMD_PREFLIGHT_STORAGE = 245
+MAV_CMD_MISSION_START = 300
+MAV_CMD_COMPONENT_ARM_DISARM = 400
+MAV_CMD_GET_HOME_POSITION = 410
+MAV_CMD_GET_MESSAGE_INTERVAL = 510
+MAV_CMD_SET_MESSAGE_INTERVAL = 511
+MAV_CMD_REQUEST_MESSAGE = 512
+MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES = 520
+
+LANDED_SETTLE_S = 0.3
+TAKEOFF_DONE_M = 0.3  # within this of the takeoff altitude counts as reached
+
+
+@dataclass
+class Counters:
+    wrong_target: int = 0
+    invalid: int = 0  # decodable but unusable values (NaN, bad quaternion, range)
+    ignored: int = 0  # valid but not accepted in the current mode
+    unsupported: int = 0  # messages we do not handle
+
+
+@dataclass
+class Setpoint:
+    kind: str  # "position" | "velocity" | "attitude"
+    t: float
+    target: PositionTarget | None = None
+    att: codec.AttitudeTarget | None = None
+
+
+class Vehicle:
+    def __init__(self, personality: Personality, model: VehicleModel, params: P.ParamStore,
+                 model_params: dict[str, tuple[str, ...]], home: frames.Vec3, system_id: int,
+                 send: Callable[[Msg, Any], None], on_message_interval: Callable[..., int],
+                 on_request_message: Callable[[int, Any], bool], on_data_stream: Callable[..., None],
+                 params_file: str = ""):
+        self.pers = personality
+        self.model = model
+        self.p = params
+        self.model_params = model_params
+        self.home = home
+        self.sysid = system_id
+        self.send = send
+        self._set_interval = on_message_interval
+        self._request_message = on_request_message
+        self._data_stream = on_data_stream
+        self.params_file = params_file
+        self.counters = Counters()
+        self.sticks = Sticks()
+        self.mission = mission.MissionStore(send)
+        self.pc = PositionController(self._position_gains())
+        self.armed = False
+        self.mode = Mode.STABILIZE if personality.name == "ardupilot" else Mode.HOLD
+        self.t = 0.0
+        self.state: VehicleState = model.state
+        self.cmd = PilotCommand()
+        self.setpoint: Setpoint | None = None
+        self.hold: PositionTarget | None = None  # HOLD/LOITER/LAND/TAKEOFF anchor
+        self.landed = True
+        self._landed_since = 0.0
+        self._idle_since: float | None = None
+        self.flying_intent = False  # a takeoff/climb was commanded since landing
+        self.rc_failsafe = False
+        self.gcs_failsafe = False
+        self.target_failsafe = False
+        self.last_gcs_heartbeat: float | None = None
+        self._rates_ref = (0.0, 0.0)  # roll/pitch refs when attitude targets give rates only
+        self._auto = _AutoState()
+        self._rtl_phase = 0
+        self.mode_changed = False  # the emulator sends a HEARTBEAT at once when set
+        self.param_queue: list[tuple[Any, list[str]]] = []  # PARAM_REQUEST_LIST replies, paced
+        self._last_reject = ""
+        params.observers.append(self._param_changed)
+
+    # ------------------------------------------------------------------ helpers
+    def _position_gains(self) -> PositionGains:
+        d = PositionGains()
+        p = self.p
+        xy = PidGains(kp=p["PSC_XY_KP"], ki=p["PSC_XY_KI"], kd=p["PSC_XY_KD"], i_limit=d.xy.i_limit,
+                      out_limit=d.xy.out_limit, i_zone=d.xy.i_zone)
+        z = PidGains(kp=p["PSC_Z_KP"], ki=p["PSC_Z_KI"], kd=p["PSC_Z_KD"], i_limit=d.z.i_limit,
+                     out_limit=d.z.out_limit, i_zone=d.z.i_zone)
+        return PositionGains(xy=xy, z=z, yaw_kp=d.yaw_kp, yaw_rate_max_rad_s=d.yaw_rate_max_rad_s,
+                             tilt_max_rad=math.radians(p["ANGLE_MAX_DEG"]), speed_max_m_s=p["WP_SPEED_M_S"])
+
+    def _param_changed(self, name: str, value: float) -> None:
+        if name.startswith("PSC_") or name in ("ANGLE_MAX_DEG", "WP_SPEED_M_S"):
+            self.pc = PositionController(self._position_gains())
+        elif name in self.model_params:
+            self._rebuild_model(name, value)
+
+    def _rebuild_model(self, name: str, value: float) -> None:
+        to_dict = getattr(self.model, "to_dict", None)
+        if to_dict is None:
+            raise ValueError("this model cannot be changed at run time")
+        doc = to_dict()
+        path = self.model_params[name]
+        old = P.get_path(doc, path)
+        P.set_path(doc, path, int(value) if isinstance(old, int) and value == int(value) else value)
+        new = type(self.model).from_dict(doc, f"parameter {name}")
+        new.reset(self.model.state)
+        self.model = new
+
+    def status(self, sev: int, text: str) -> None:
+        self.send(codec.statustext(sev, text), None)
+
+    @property
+    def rcmap(self) -> tuple[int, int, int, int]:
+        p = self.p
+        return (int(p["RCMAP_ROLL"]), int(p["RCMAP_PITCH"]), int(p["RCMAP_THROTTLE"]), int(p["RCMAP_YAW"]))
+
+    def stick_input(self):
+        return self.sticks.read(self.rcmap, self.t, self.p["RC_OVERRIDE_TIME"])
+
+    def _here_target(self, yaw: float | None = None) -> PositionTarget:
+        s = self.state
+        return PositionTarget(pos_ned_m=s.pos_ned_m, vel_ned_m_s=(0.0, 0.0, 0.0),
+                              yaw_rad=s.euler_rad[2] if yaw is None else yaw)
+
+    def takeoff_alt_m(self) -> float:
+        return self.p[P.takeoff_param(self.pers.name)]
+
+    def target_timeout_s(self) -> float:
+        return self.p[P.target_timeout_param(self.pers.name)]
+
+    # ------------------------------------------------------------------ modes
+    def set_mode(self, mode: Mode, reason: str = "") -> str | None:
+        """Enter a mode; returns why not, or None."""
+        if mode == Mode.AUTO and not any(i.command in mission.NAV_COMMANDS for i in self.mission.items):
+            return "AUTO: mission has no navigation items"
+        if self.pers.name == "px4" and mode == Mode.GUIDED and not self._setpoint_fresh():
+            return "OFFBOARD: no recent setpoint"
+        if mode == Mode.TAKEOFF and not self.armed:
+            return "TAKEOFF: not armed"
+        old = self.mode
+        self.mode = mode
+        self.hold = None
+        self.target_failsafe = False
+        self.pc.reset()
+        if mode in (Mode.LOITER, Mode.HOLD, Mode.ALT_HOLD, Mode.LAND):
+            self.hold = self._here_target()
+        if mode == Mode.TAKEOFF:
+            n, e, _ = self.state.pos_ned_m
+            self.hold = PositionTarget(pos_ned_m=(n, e, -self.takeoff_alt_m()), yaw_rad=self.state.euler_rad[2])
+            self.flying_intent = True
+        if mode == Mode.AUTO:
+            self._auto = _AutoState()
+            start = 1 if self.pers.mission_home_item else 0
+            self.mission.current = max(self.mission.current, min(start, len(self.mission.items) - 1))
+        if mode == Mode.RTL:
+            self._rtl_phase = 0
+        if mode in (Mode.GUIDED, Mode.GUIDED_NOGPS) and old not in (Mode.GUIDED, Mode.GUIDED_NOGPS):
+            if not self.landed:
+                self.setpoint = Setpoint("position", self.t, self._here_target())
+        if old != mode:
+            self.mode_changed = True
+            self.status(codec.MAV_SEVERITY_INFO, f"Mode {self.pers.report_mode(mode).value}{reason}")
+        return None
+
+    def _setpoint_fresh(self) -> bool:
+        sp = self.setpoint
+        return sp is not None and self.t - sp.t <= self.target_timeout_s()
+
+    # ------------------------------------------------------------------ arming
+    def prearm_problems(self) -> list[str]:
+        out = []
+        if self.mode in (Mode.RTL, Mode.LAND) or (self.mode == Mode.AUTO and self.pers.name == "ardupilot"):
+            out.append(f"Mode {self.pers.report_mode(self.mode).value} not armable")
+        if self.mode in STICK_MODES:
+            sticks = self.stick_input()
+            if sticks is None:
+                out.append("no RC input (RC_CHANNELS_OVERRIDE / MANUAL_CONTROL)")
+            elif sticks.throttle > 0.1:
+                out.append("Throttle too high")
+        roll, pitch, _ = self.state.euler_rad
+        if math.hypot(roll, pitch) > math.radians(25.0):
+            out.append("Leaning")
+        return out
+
+    def arm(self, force: bool) -> str | None:
+        if self.armed:
+            return None
+        problems = [] if force else self.prearm_problems()
+        if problems:
+            return problems[0]
+        self.armed = True
+        self._idle_since = self.t
+        self.flying_intent = False
+        self.pc.reset()
+        self.mode_changed = True
+        self.status(codec.MAV_SEVERITY_INFO, "Arming motors")
+        return None
+
+    def disarm(self, force: bool = False, reason: str = "") -> str | None:
+        if not self.armed:
+            return None
+        if not force and not self.landed:
+            return "vehicle is flying (force to disarm in the air)"
+        self.armed = False
+        self.setpoint = None
+        self.flying_intent = False
+        self.mode_changed = True
+        self.status(codec.MAV_SEVERITY_INFO, f"Disarming motors{reason}")
+        return None
+
+    # ------------------------------------------------------------------ input
+    def _for_us(self, ts: int, tc: int | None = None) -> bool:
+        if ts not in (0, self.sysid) or (tc is not None and tc not in (0, 1)):
+            self.counters.wrong_target += 1
+            return False
+        return True
+
+    def handle(self, msg: Msg, src_sys: int, src_comp: int, peer) -> None:
+        h = self._handlers.get(msg.name)
+        if h is None:
+            if msg.name not in _QUIET:
+                self.counters.unsupported += 1
+            return
+        try:
+            h(self, msg.fields, src_sys, src_comp, peer)
+        except Reject as e:
+            self.counters.invalid += 1
+            self._last_reject = str(e)
+        except (KeyError, TypeError, ValueError, OverflowError) as e:  # malformed fields
+            self.counters.invalid += 1
+            self._last_reject = f"{msg.name}: {e}"
+
+    def _on_heartbeat(self, f, s, c, peer) -> None:
+        if s != self.sysid:
+            self.last_gcs_heartbeat = self.t
+            if self.gcs_failsafe:
+                self.gcs_failsafe = False
+                self.status(codec.MAV_SEVERITY_NOTICE, "GCS heartbeat regained")
+
+    def _on_rc_override(self, f, s, c, peer) -> None:
+        v = codec.decode_rc_override(f)
+        if not self._for_us(v.target_system, v.target_component):
+            return
+        gcs = int(self.p["SYSID_MYGCS"])
+        if gcs != 0 and s != gcs:
+            self.counters.ignored += 1
+            return
+        before = self.sticks.rejected
+        self.sticks.apply_override(v.channels, self.t)
+        self.counters.invalid += self.sticks.rejected - before
+
+    def _on_manual_control(self, f, s, c, peer) -> None:
+        v = codec.decode_manual_control(f)
+        if not self._for_us(v.target):
+            return
+        gcs = int(self.p["SYSID_MYGCS"])
+        if gcs != 0 and s != gcs:
+            self.counters.ignored += 1
+            return
+        before = self.sticks.rejected
+        self.sticks.apply_manual_control(v, self.rcmap, self.t)
+        self.counters.invalid += self.sticks.rejected - before
+
+    def _on_attitude_target(self, f, s, c, peer) -> None:
+        if not self._for_us(int(f["target_system"]), int(f["target_component"])):
+            return
+        v = codec.decode_attitude_target(f)
+        if self.mode not in (Mode.GUIDED, Mode.GUIDED_NOGPS) and not (self.pers.name == "px4"):
+            self.counters.ignored += 1
+            return
+        if self.pers.name == "px4" and self.mode != Mode.GUIDED:
+            # PX4 wants setpoints streaming *before* OFFBOARD is entered: remember it
+            self.setpoint = Setpoint("attitude", self.t, att=v)
+            return
+        if self.setpoint is None or self.setpoint.kind != "attitude":
+            roll, pitch, _ = self.state.euler_rad
+            self._rates_ref = (roll, pitch)
+        self.setpoint = Setpoint("attitude", self.t, att=v)
+        self.target_failsafe = False
+        if not self.landed or self._attitude_wants_climb(v):
+            self.flying_intent = True
+
+    def _attitude_wants_climb(self, v: codec.AttitudeTarget) -> bool:
+        if v.type_mask & codec.ATT_IGNORE_THROTTLE:
+            return False
+        if self._thrust_is_climb_rate():
+            return v.thrust > 0.55
+        return v.thrust > self.model.hover_thrust_norm
+
+    def _thrust_is_climb_rate(self) -> bool:
+        return self.pers.name == "ardupilot" and not (int(self.p["GUID_OPTIONS"]) & 8)
+
+    def _on_position_target(self, f, s, c, peer) -> None:
+        if not self._for_us(int(f["target_system"]), int(f["target_component"])):
+            return
+        v = codec.decode_position_target_local(f)
+        target, kind = self._position_setpoint(v)
+        if target is None:
+            self.counters.ignored += 1
+            return
+        if self.pers.name == "px4":
+            self.setpoint = Setpoint(kind, self.t, target)
+            if self.mode != Mode.GUIDED:
+                return
+        elif self.mode != Mode.GUIDED:
+            self.counters.ignored += 1
+            return
+        self.setpoint = Setpoint(kind, self.t, target)
+        self.target_failsafe = False
+        if not self.landed or target.pos_ned_m[2] < self.state.pos_ned_m[2] - 0.2 or target.vel_ned_m_s[2] < -0.1:
+            self.flying_intent = True
+
+    def _position_setpoint(self, v: codec.PositionTargetLocal) -> tuple[PositionTarget | None, str]:
+        m = v.type_mask
+        s = self.state
+        yaw_now = s.euler_rad[2]
+        pos = [NAN if m & b else x for b, x in zip((codec.POS_IGNORE_X, codec.POS_IGNORE_Y, codec.POS_IGNORE_Z), v.pos_m)]
+        vel = [0.0 if m & b else x for b, x in zip((codec.POS_IGNORE_VX, codec.POS_IGNORE_VY, codec.POS_IGNORE_VZ), v.vel_m_s)]
+        vel_given = [not (m & b) for b in (codec.POS_IGNORE_VX, codec.POS_IGNORE_VY, codec.POS_IGNORE_VZ)]
+        if all(p != p for p in pos) and not any(vel_given):
+            return None, ""  # acceleration-only setpoints are not supported
+        if v.frame in (codec.MAV_FRAME_BODY_NED, codec.MAV_FRAME_BODY_OFFSET_NED, codec.MAV_FRAME_BODY_FRD):
+            cy, sy = math.cos(yaw_now), math.sin(yaw_now)
+            pos[0], pos[1] = cy * pos[0] - sy * pos[1], sy * pos[0] + cy * pos[1]
+            vel[0], vel[1] = cy * vel[0] - sy * vel[1], sy * vel[0] + cy * vel[1]
+        if v.frame != codec.MAV_FRAME_LOCAL_NED:  # offsets from where the vehicle is now
+            pos = [p + h for p, h in zip(pos, s.pos_ned_m)]
+        for i in range(3):  # neither position nor velocity on an axis: hold it where it is
+            if pos[i] != pos[i] and not vel_given[i]:
+                pos[i] = s.pos_ned_m[i]
+        yaw = NAN if m & codec.POS_IGNORE_YAW else v.yaw_rad
+        yaw_rate = 0.0 if m & codec.POS_IGNORE_YAW_RATE else v.yaw_rate_rad_s
+        if yaw != yaw and m & codec.POS_IGNORE_YAW_RATE:
+            yaw = self.setpoint.target.yaw_rad if self.setpoint and self.setpoint.target else yaw_now
+        kind = "velocity" if any(p != p for p in pos) else "position"
+        return PositionTarget(tuple(pos), tuple(vel), yaw, yaw_rate), kind  # type: ignore[arg-type]
+
+    def _on_set_mode(self, f, s, c, peer) -> None:
+        if not self._for_us(int(f["target_system"])):
+            return
+        mode = self.pers.decode_mode(int(f["custom_mode"]))
+        if mode is None:
+            self.status(codec.MAV_SEVERITY_WARNING, f"Unknown mode {int(f['custom_mode'])}")
+            return
+        why = self.set_mode(mode)
+        if why:
+            self.status(codec.MAV_SEVERITY_WARNING, why)
+
+    def _on_command_long(self, f, s, c, peer) -> None:
+        self._command(codec.decode_command_long(f), s, c, peer)
+
+    def _on_command_int(self, f, s, c, peer) -> None:
+        self._command(codec.decode_command_int(f), s, c, peer)
+
+    def _command(self, cmd: Command, s: int, c: int, peer) -> None:
+        if not self._for_us(cmd.target_system, cmd.target_component):
+            return
+        handler = _COMMANDS.get(cmd.command)
+        if handler is None:
+            result = codec.MAV_RESULT_UNSUPPORTED
+        else:
+            try:
+                result = handler(self, cmd, s, c, peer)
+            except Reject as e:
+                self.counters.invalid += 1
+                self.status(codec.MAV_SEVERITY_WARNING, str(e))
+                result = codec.MAV_RESULT_DENIED
+        self.send(codec.command_ack(cmd.command, result, s, c), peer)
+
+    # -- commands (return MAV_RESULT) ------------------------------------------
+    def _cmd_arm(self, cmd: Command, s, c, peer) -> int:
+        p1, p2 = cmd.params[0], cmd.param(2, 0.0)
+        if p1 not in (0.0, 1.0):
+            raise Reject(f"ARM_DISARM: param1 must be 0 or 1, got {p1}")
+        force = p2 == FORCE_MAGIC
+        why = self.arm(force) if p1 == 1.0 else self.disarm(force)
+        if why:
+            self.status(codec.MAV_SEVERITY_CRITICAL, ("PreArm: " if p1 == 1.0 else "Disarm: ") + why)
+            return self.pers.arm_refused_result
+        return codec.MAV_RESULT_ACCEPTED
+
+    def _cmd_takeoff(self, cmd: Command, s, c, peer) -> int:
+        z = cmd.param(7)
+        if z != z:
+            alt = self.takeoff_alt_m()
+        elif self.pers.name == "px4" or (cmd.is_int and cmd.frame in (codec.MAV_FRAME_GLOBAL, codec.MAV_FRAME_GLOBAL_INT)):
+            alt = z - self.home[2]  # PX4 takes AMSL
+        else:
+            alt = z
+        if not math.isfinite(alt) or not 0.2 <= alt <= 1000.0:
+            raise Reject(f"NAV_TAKEOFF: altitude {alt:g} m out of range")
+        if not self.armed:
+            self.status(codec.MAV_SEVERITY_WARNING, "Takeoff: not armed")
+            return codec.MAV_RESULT_FAILED
+        if self.pers.name == "px4":
+            self.p.values["MIS_TAKEOFF_ALT"] = alt
+            why = self.set_mode(Mode.TAKEOFF)
+            return codec.MAV_RESULT_FAILED if why else codec.MAV_RESULT_ACCEPTED
+        if self.mode != Mode.GUIDED or not self.landed:
+            self.status(codec.MAV_SEVERITY_WARNING, "Takeoff: needs GUIDED and landed")
+            return codec.MAV_RESULT_FAILED
+        n, e, _ = self.state.pos_ned_m
+        self.setpoint = Setpoint("position", self.t, PositionTarget((n, e, -alt), (0.0, 0.0, 0.0), self.state.euler_rad[2]))
+        self.flying_intent = True
+        return codec.MAV_RESULT_ACCEPTED
+
+    def _cmd_land(self, cmd: Command, s, c, peer) -> int:
+        if not self.armed:
+            return codec.MAV_RESULT_FAILED
+        self.set_mode(Mode.LAND)
+        return codec.MAV_RESULT_ACCEPTED
+
+    def _cmd_rtl(self, cmd: Command, s, c, peer) -> int:
+        if not self.armed:
+            return codec.MAV_RESULT_FAILED
+        self.set_mode(Mode.RTL)
+        return codec.MAV_RESULT_ACCEPTED
+
+    def _cmd_set_mode(self, cmd: Command, s, c, peer) -> int:
+        base, custom = cmd.params[0], cmd.params[1]
+        if not (math.isfinite(base) and math.isfinite(custom)) or not int(base) & codec.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            raise Reject("DO_SET_MODE: needs base_mode with CUSTOM_MODE_ENABLED and a custom mode")
+        sub = cmd.param(3)
+        if self.pers.name == "px4" and int(custom) < 256:
+            mode = self.pers.decode_mode(int(custom), int(sub) if sub == sub else 0)
+        else:
+            mode = self.pers.decode_mode(int(custom))
+        if mode is None:
+            self.status(codec.MAV_SEVERITY_WARNING, f"Unknown mode {custom:g}")
+            return codec.MAV_RESULT_FAILED
+        why = self.set_mode(mode)
+        if why:
+            self.status(codec.MAV_SEVERITY_WARNING, why)
+            return codec.MAV_RESULT_FAILED if self.pers.name == "ardupilot" else codec.MAV_RESULT_TEMPORARILY_REJECTED
+        return codec.MAV_RESULT_ACCEPTED
+
+    def _cmd_reposition(self, cmd: Command, s, c, peer) -> int:
+        if not self.armed or self.landed:
+            self.status(codec.MAV_SEVERITY_WARNING, "Reposition: not flying")
+            return codec.MAV_RESULT_FAILED
+        here = self.state.pos_ned_m
+        lat, lon = cmd.params[4], cmd.params[5]
+        if cmd.is_int:
+            lat, lon = lat / 1e7, lon / 1e7
+            relative = cmd.frame in (codec.MAV_FRAME_GLOBAL_RELATIVE_ALT, codec.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
+            if cmd.frame not in codec.GLOBAL_FRAMES:
+                raise Reject(f"DO_REPOSITION: unsupported frame {cmd.frame}")
+            if cmd.params[4] == 0 and cmd.params[5] == 0:
+                lat = lon = NAN
+        else:
+            relative = self.pers.name == "ardupilot"
+        alt = cmd.param(7)
+        n, e, d = here
+        if math.isfinite(lat) and math.isfinite(lon):
+            if not (-90 <= lat <= 90 and -180 <= lon <= 180):
+                raise Reject("DO_REPOSITION: latitude/longitude out of range")
+            n, e, _ = frames.geodetic_to_ned(lat, lon, self.home[2], self.home)
+            if math.hypot(n - here[0], e - here[1]) > 50_000.0:
+                raise Reject("DO_REPOSITION: target further than 50 km")
+        if math.isfinite(alt):
+            d = -alt if relative else -(alt - self.home[2])
+        yaw_deg = cmd.param(4)
+        yaw = math.radians(yaw_deg) if math.isfinite(yaw_deg) else self.state.euler_rad[2]
+        target = PositionTarget((n, e, min(d, -0.5)), (0.0, 0.0, 0.0), yaw)
+        if self.pers.name == "px4":
+            self.set_mode(Mode.HOLD)
+            self.hold = target
+            return codec.MAV_RESULT_ACCEPTED
+        if self.mode != Mode.GUIDED:
+            if int(cmd.param(2, 0.0)) & 1:  # MAV_DO_REPOSITION_FLAGS_CHANGE_MODE
+                self.set_mode(Mode.GUIDED)
+            else:
+                self.status(codec.MAV_SEVERITY_WARNING, "Reposition: needs GUIDED")
+                return codec.MAV_RESULT_FAILED
+        self.setpoint = Setpoint("position", self.t, target)
+        return codec.MAV_RESULT_ACCEPTED
+
+    def _cmd_set_interval(self, cmd: Command, s, c, peer) -> int:
+        mid, us = cmd.params[0], cmd.params[1]
+        if not (math.isfinite(mid) and math.isfinite(us)):
+            raise Reject("SET_MESSAGE_INTERVAL: message id and interval must be numbers")
+        return self._set_interval(int(mid), int(us), peer)
+
+    def _cmd_get_interval(self, cmd: Command, s, c, peer) -> int:
+        mid = cmd.params[0]
+        if not math.isfinite(mid):
+            raise Reject("GET_MESSAGE_INTERVAL: message id must be a number")
+        return self._set_interval(int(mid), None, peer)
+
+    def _cmd_request_message(self, cmd: Command, s, c, peer) -> int:
+        mid = cmd.params[0]
+        if not math.isfinite(mid):
+            raise Reject("REQUEST_MESSAGE: message id must be a number")
+        return codec.MAV_RESULT_ACCEPTED if self._request_message(int(mid), peer) else codec.MAV_RESULT_DENIED
+
+    def _cmd_capabilities(self, cmd: Command, s, c, peer) -> int:
+        self._request_message(148, peer)
+        return codec.MAV_RESULT_ACCEPTED
+
+    def _cmd_home(self, cmd: Command, s, c, peer) -> int:
+        self._request_message(242, peer)
+        return codec.MAV_RESULT_ACCEPTED
+
+    def _cmd_mission_start(self, cmd: Command, s, c, peer) -> int:
+        first = cmd.param(1)
+        if math.isfinite(first) and 0 <= first < len(self.mission.items):
+            self.mission.current = int(first)
+        why = self.set_mode(Mode.AUTO)
+        if why:
+            self.status(codec.MAV_SEVERITY_WARNING, why)
+            return codec.MAV_RESULT_FAILED
+        return codec.MAV_RESULT_ACCEPTED
+
+    def _cmd_set_current(self, cmd: Command, s, c, peer) -> int:
+        seq = cmd.params[0]
+        if not math.isfinite(seq) or not self.mission.set_current(int(seq)):
+            raise Reject("DO_SET_MISSION_CURRENT: no such item")
+        self._auto = _AutoState()
+        self.send(codec.mission_current(self.mission.current, len(self.mission.items)), None)
+        return codec.MAV_RESULT_ACCEPTED
+
+    def _cmd_storage(self, cmd: Command, s, c, peer) -> int:
+        op = cmd.params[0]
+        if op not in (0.0, 1.0):
+            return codec.MAV_RESULT_ACCEPTED  # other storage ops: nothing to do here
+        if not self.params_file:
+            self.status(codec.MAV_SEVERITY_WARNING, "Params: no params_file configured")
+            return codec.MAV_RESULT_FAILED
+        try:
+            if op == 1.0:
+                self.p.save(self.params_file)
+                self.status(codec.MAV_SEVERITY_INFO, "Params saved")
+            else:
+                for problem in self.p.load(self.params_file):
+                    self.status(codec.MAV_SEVERITY_WARNING, problem)
+        except (OSError, ValueError) as e:
+            self.status(codec.MAV_SEVERITY_WARNING, f"Params: {e}")
+            return codec.MAV_RESULT_FAILED
+        return codec.MAV_RESULT_ACCEPTED
+
+    # -- parameters ---------------------------------------------------------------
+    def param_msg(self, name: str) -> Msg:
+        d = self.p.defs[name]
+        ptype = self.pers.param_type(d.ptype)
+        return codec.param_value(name, self.pers.encode_param(self.p[name], ptype), ptype, len(self.p),
+                                 self.p.index[name])
+
+    def _on_param_request_list(self, f, s, c, peer) -> None:
+        if self._for_us(int(f["target_system"]), int(f["target_component"])):
+            self.param_queue.append((peer, list(self.p.names)))
+
+    def _on_param_request_read(self, f, s, c, peer) -> None:
+        if not self._for_us(int(f["target_system"]), int(f["target_component"])):
+            return
+        idx = int(f["param_index"])
+        name = self.p.names[idx] if 0 <= idx < len(self.p) else codec.param_id_text(f["param_id"])
+        if idx >= len(self.p) or name not in self.p:
+            self.counters.ignored += 1
+            return
+        self.send(self.param_msg(name), peer)
+
+    def _on_param_set(self, f, s, c, peer) -> None:
+        v = codec.decode_param_set(f)
+        if not self._for_us(v.target_system, v.target_component):
+            return
+        if v.param_id not in self.p:
+            self.counters.ignored += 1
+            self.status(codec.MAV_SEVERITY_WARNING, f"Param {v.param_id}: unknown")
+            return
+        ptype = self.pers.param_type(self.p.defs[v.param_id].ptype)
+        value = self.pers.decode_param(v.value, ptype if v.param_type == 0 else v.param_type)
+        why = self.p.set(v.param_id, value)
+        if why:
+            self.counters.invalid += 1
+            self.status(codec.MAV_SEVERITY_WARNING, f"Param {why}")
+        self.send(self.param_msg(v.param_id), None)  # echo the value now held, to everyone
+
+    # -- mission ------------------------------------------------------------------
+    def _on_mission_count(self, f, s, c, peer) -> None:
+        if self._for_us(int(f["target_system"]), int(f["target_component"])):
+            self.mission.on_count(f, peer, s, c, self.t)
+
+    def _on_mission_item_int(self, f, s, c, peer) -> None:
+        if self._for_us(int(f["target_system"]), int(f["target_component"])):
+            self.mission.on_item(codec.decode_mission_item(f, True), peer, self.t)
+
+    def _on_mission_item(self, f, s, c, peer) -> None:
+        if self._for_us(int(f["target_system"]), int(f["target_component"])):
+            self.mission.on_item(codec.decode_mission_item(f, False), peer, self.t)
+
+    def _on_mission_request_list(self, f, s, c, peer) -> None:
+        if self._for_us(int(f["target_system"]), int(f["target_component"])):
+            self.mission.on_request_list(f, peer, s, c)
+
+    def _on_mission_request_int(self, f, s, c, peer) -> None:
+        if self._for_us(int(f["target_system"]), int(f["target_component"])):
+            self.mission.on_request(f, peer, s, c, True)
+
+    def _on_mission_request(self, f, s, c, peer) -> None:
+        if self._for_us(int(f["target_system"]), int(f["target_component"])):
+            self.mission.on_request(f, peer, s, c, False)
+
+    def _on_mission_clear_all(self, f, s, c, peer) -> None:
+        if self._for_us(int(f["target_system"]), int(f["target_component"])):
+            self.mission.on_clear(f, peer, s, c)
+
+    def _on_mission_set_current(self, f, s, c, peer) -> None:
+        if self._for_us(int(f["target_system"]), int(f["target_component"])):
+            if self.mission.set_current(int(f["seq"])):
+                self._auto = _AutoState()
+                self.send(codec.mission_current(self.mission.current, len(self.mission.items)), None)
+
+    def _on_request_data_stream(self, f, s, c, peer) -> None:
+        if self._for_us(int(f["target_system"]), int(f["target_component"])):
+            self._data_stream(int(f["req_stream_id"]), int(f["req_message_rate"]), int(f["start_stop"]), peer)
+
+    def _on_ftp(self, f, s, c, peer) -> None:
+        if int(f["target_system"]) not in (0, self.sysid):
+            self.counters.wrong_target += 1
+            return
+        self.send(codec.ftp_nak(f["payload"], s, c), peer)
+
+    def _on_timesync(self, f, s, c, peer) -> None:
+        if int(f["tc1"]) == 0:  # a request: answer with our time (sim time, ns)
+            self.send(codec.timesync(int(self.t * 1e9), int(f["ts1"])), peer)
+
+    _handlers: dict[str, Callable] = {}
+
+    # ------------------------------------------------------------------ per tick
+    def update(self, t: float, dt: float) -> PilotCommand:
+        self.t = t
+        self.mission.update(t)
+        self._failsafes()
+        cmd = self._command_for_mode(dt) if self.armed else PilotCommand()
+        if not self.armed:
+            self.pc.reset()
+        self.cmd = cmd
+        return cmd
+
+    def after_step(self, state: VehicleState) -> None:
+        self.state = state
+        was = self.landed
+        on_ground = state.on_ground or (state.pos_ned_m[2] >= -0.02 and abs(state.vel_ned_m_s[2]) < 0.1
+                                        and self.cmd.thrust_norm < self.model.hover_thrust_norm)
+        if on_ground and not was:
+            self._landed_since = self.t
+        self.landed = on_ground
+        if not on_ground:
+            self._idle_since = None
+        settled = on_ground and self.t - self._landed_since >= LANDED_SETTLE_S
+        if self.armed and settled:
+            if self.mode == Mode.LAND or (self.mode == Mode.RTL and self._rtl_phase == 3) or self._auto.landing:
+                self.disarm(reason=" (landed)")
+                self._auto.landing = False
+            elif self.cmd.thrust_norm == 0.0:
+                if self._idle_since is None:
+                    self._idle_since = self.t
+                delay = self.p["DISARM_DELAY"]
+                if delay > 0 and self.t - self._idle_since >= delay:
+                    self.disarm(reason=" (landed, idle)")
+            else:
+                self._idle_since = None
+
+    def _failsafes(self) -> None:
+        if not self.armed:
+            return
+        # RC loss in a stick mode
+        if self.mode in STICK_MODES and self.stick_input() is None:
+            if not self.rc_failsafe:
+                self.rc_failsafe = True
+                self.status(codec.MAV_SEVERITY_CRITICAL, "Failsafe: RC lost")
+                if self.landed:
+                    self.disarm(force=True, reason=" (RC failsafe on ground)")
+                else:
+                    self._failsafe_action(int(self.p["FS_RC_ACT"]))
+        elif self.rc_failsafe and self.stick_input() is not None:
+            self.rc_failsafe = False
+        # setpoint loss in GUIDED / OFFBOARD
+        sp = self.setpoint
+        if self.mode in (Mode.GUIDED, Mode.GUIDED_NOGPS) and sp is not None and not self.target_failsafe:
+            times_out = self.pers.name == "px4" or sp.kind in ("velocity", "attitude")
+            if times_out and self.t - sp.t > self.target_timeout_s():
+                self.target_failsafe = True
+                self.status(codec.MAV_SEVERITY_WARNING, "Failsafe: setpoint timeout")
+                act = int(self.p["FS_TGT_ACT"])
+                if act == P.FS_LAND:
+                    self.set_mode(Mode.LAND)
+                elif self.pers.name == "px4":
+                    self.set_mode(Mode.HOLD)
+                else:  # ArduPilot: level and hold altitude, stay in GUIDED
+                    self.setpoint = Setpoint("position", self.t, self._here_target())
+                    self.target_failsafe = False
+        # GCS heartbeat loss
+        act = int(self.p["FS_GCS_ACT"])
+        if act != P.FS_NONE and self.last_gcs_heartbeat is not None and not self.gcs_failsafe:
+            if self.t - self.last_gcs_heartbeat > self.p["FS_GCS_TIMEOUT"]:
+                self.gcs_failsafe = True
+                self.status(codec.MAV_SEVERITY_CRITICAL, "Failsafe: GCS heartbeat lost")
+                if self.landed:
+                    self.disarm(force=True, reason=" (GCS failsafe on ground)")
+                else:
+                    self._failsafe_action(act)
+
+    def _failsafe_action(self, act: int) -> None:
+        if act == P.FS_HOLD:
+            self.set_mode(self.pers.hold_mode(), " (failsafe)")
+        elif act == P.FS_LAND:
+            self.set_mode(Mode.LAND, " (failsafe)")
+        elif act == P.FS_RTL:
+            self.set_mode(Mode.RTL, " (failsafe)")
+
+    # ------------------------------------------------------------------ flight modes
+    def _fly(self, target: PositionTarget, dt: float) -> PilotCommand:
+        return self.pc.update(self.state, target, self.model.hover_thrust_norm, dt)
+
+    def _ground_idle(self, target_d: float) -> bool:
+        """On the ground with nothing asking to climb: keep the motors at idle."""
+        if self.landed and not self.flying_intent and target_d >= self.state.pos_ned_m[2] - 0.2:
+            self.pc.reset()
+            return True
+        if self.landed and target_d >= self.state.pos_ned_m[2] - 0.05:
+            self.flying_intent = False
+            self.pc.reset()
+            return True
+        return False
+
+    def _command_for_mode(self, dt: float) -> PilotCommand:
+        m = self.mode
+        if m == Mode.STABILIZE:
+            return self._stabilize()
+        if m in (Mode.ALT_HOLD, Mode.LOITER):
+            return self._stick_hold(dt, position=(m == Mode.LOITER))
+        if m in (Mode.GUIDED, Mode.GUIDED_NOGPS):
+            return self._guided(dt)
+        if m in (Mode.HOLD, Mode.TAKEOFF):
+            if m == Mode.TAKEOFF and self.hold and abs(self.state.pos_ned_m[2] - self.hold.pos_ned_m[2]) < TAKEOFF_DONE_M:
+                self.set_mode(Mode.HOLD)
+            tgt = self.hold or self._here_target()
+            if self._ground_idle(tgt.pos_ned_m[2]):
+                return PilotCommand()
+            return self._fly(tgt, dt)
+        if m == Mode.LAND:
+            return self._land(dt)
+        if m == Mode.RTL:
+            return self._rtl(dt)
+        if m == Mode.AUTO:
+            return self._auto_step(dt)
+        return PilotCommand()
+
+    def _stabilize(self) -> PilotCommand:
+        st = self.stick_input()
+        if st is None:
+            return PilotCommand()
+        ang = math.radians(self.p["ANGLE_MAX_DEG"])
+        hover = self.model.hover_thrust_norm
+        # mid stick = hover (ArduPilot MOT_THST_HOVER), linear on both halves
+        thr = st.throttle
+        thrust = thr / 0.5 * hover if thr < 0.5 else hover + (thr - 0.5) / 0.5 * (1.0 - hover)
+        if thr < 0.05 and self.landed:
+            thrust = 0.0
+        return PilotCommand(st.roll * ang, st.pitch * ang, st.yaw * math.radians(self.p["PILOT_Y_RATE"]), thrust)
+
+    def _climb_rate(self, thr: float) -> float:
+        """Throttle stick 0..1 -> climb rate up [m/s], dead zone around mid stick."""
+        dz = 0.1
+        if thr > 0.5 + dz:
+            return (thr - 0.5 - dz) / (0.5 - dz) * self.p["PILOT_SPEED_UP"]
+        if thr < 0.5 - dz:
+            return -(0.5 - dz - thr) / (0.5 - dz) * self.p["PILOT_SPEED_DN"]
+        return 0.0
+
+    def _stick_hold(self, dt: float, position: bool) -> PilotCommand:
+        st = self.stick_input()
+        if st is None:  # failsafe hold (ArduPilot LOITER without a pilot): centred sticks
+            st = StickInput(0.0, 0.0, 0.0, 0.5)
+        s = self.state
+        n, e, d = s.pos_ned_m
+        hold = self.hold or self._here_target()
+        climb = self._climb_rate(st.throttle)
+        if self.landed and climb <= 0.0:
+            self.hold = hold._replace(pos_ned_m=(n, e, d))
+            self.pc.reset()
+            return PilotCommand()
+        yaw_rate = st.yaw * math.radians(self.p["PILOT_Y_RATE"])
+        pd = d if climb != 0.0 else hold.pos_ned_m[2]
+        if position:
+            yaw = s.euler_rad[2]
+            fwd, right = -st.pitch * self.p["LOIT_SPEED_M_S"], st.roll * self.p["LOIT_SPEED_M_S"]
+            vn, ve = fwd * math.cos(yaw) - right * math.sin(yaw), fwd * math.sin(yaw) + right * math.cos(yaw)
+            moving = st.roll != 0.0 or st.pitch != 0.0
+            # sticks out: fly the stick velocity; centred: hold where the sticks were released
+            pn, pe = (NAN, NAN) if moving else hold.pos_ned_m[:2]
+            self.hold = PositionTarget(((n, e) if moving else (pn, pe)) + (pd,), (0.0, 0.0, 0.0), NAN)
+            tgt = PositionTarget((pn, pe, NAN if climb else pd), (vn, ve, -climb), NAN, yaw_rate)
+            return self._fly(tgt, dt)
+        self.hold = PositionTarget((n, e, pd), (0.0, 0.0, 0.0), NAN)
+        tgt = PositionTarget((NAN, NAN, NAN if climb else pd), (0.0, 0.0, -climb), NAN, yaw_rate)
+        cmd = self._fly(tgt, dt)
+        ang = math.radians(self.p["ANGLE_MAX_DEG"])
+        return PilotCommand(st.roll * ang, st.pitch * ang, yaw_rate, cmd.thrust_norm)
+
+    def _guided(self, dt: float) -> PilotCommand:
+        sp = self.setpoint
+        if sp is None:
+            if self.landed:
+                return PilotCommand()
+            self.setpoint = sp = Setpoint("position", self.t, self._here_target())
+        if sp.kind == "attitude" and sp.att is not None:
+            return self._attitude(sp.att, dt)
+        if self.mode == Mode.GUIDED_NOGPS:  # no position control without GPS: level, hold climb 0
+            return self._level_hold(dt)
+        tgt = sp.target
+        assert tgt is not None
+        td = tgt.pos_ned_m[2] if tgt.pos_ned_m[2] == tgt.pos_ned_m[2] else self.state.pos_ned_m[2] + tgt.vel_ned_m_s[2]
+        if self._ground_idle(td):
+            return PilotCommand()
+        return self._fly(tgt, dt)
+
+    def _level_hold(self, dt: float) -> PilotCommand:
+        cmd = self._fly(PositionTarget((NAN, NAN, NAN), (0.0, 0.0, 0.0), NAN), dt)
+        return PilotCommand(0.0, 0.0, 0.0, cmd.thrust_norm)
+
+    def _attitude(self, a: codec.AttitudeTarget, dt: float) -> PilotCommand:
+        m = a.type_mask
+        s = self.state
+        roll, pitch, yaw = s.euler_rad
+        tilt = math.radians(self.p["ANGLE_MAX_DEG"]) * 1.5
+        if not m & codec.ATT_IGNORE_ATTITUDE:
+            r_ref, p_ref, y_ref = frames.euler_from_quat(frames.quat_normalize(a.q_wxyz))
+        else:
+            r0, p0 = self._rates_ref
+            pr = 0.0 if m & codec.ATT_IGNORE_ROLL_RATE else a.body_rates_frd_rad_s[0]
+            qr = 0.0 if m & codec.ATT_IGNORE_PITCH_RATE else a.body_rates_frd_rad_s[1]
+            r_ref, p_ref, y_ref = r0 + pr * dt, p0 + qr * dt, NAN
+        r_ref = max(-tilt, min(tilt, r_ref))
+        p_ref = max(-tilt, min(tilt, p_ref))
+        self._rates_ref = (r_ref, p_ref)
+        ymax = math.radians(self.p["PILOT_Y_RATE"]) * 2.0
+        if not m & codec.ATT_IGNORE_YAW_RATE:
+            yaw_rate = a.body_rates_frd_rad_s[2]
+        elif y_ref == y_ref:
+            yaw_rate = 2.0 * frames.wrap_pi(y_ref - yaw)
+        else:
+            yaw_rate = 0.0
+        yaw_rate = max(-ymax, min(ymax, yaw_rate))
+        hover = self.model.hover_thrust_norm
+        if m & codec.ATT_IGNORE_THROTTLE:
+            climb = 0.0
+            thrust = None
+        elif self._thrust_is_climb_rate():
+            th = a.thrust
+            climb = (th - 0.5) * 2.0 * (self.p["PILOT_SPEED_UP"] if th > 0.5 else self.p["PILOT_SPEED_DN"])
+            thrust = None
+        else:
+            th = a.thrust
+            if m & codec.ATT_THRUST_BODY_SET and getattr(a, "thrust_body", None):
+                th = -a.thrust_body[2]  # pragma: no cover (dialect without the field)
+            thrust = max(0.0, min(1.0, th))
+            climb = 0.0
+        if thrust is None:
+            if self.landed and climb <= 0.0 and not self.flying_intent:
+                return PilotCommand()
+            cmd = self._fly(PositionTarget((NAN, NAN, NAN), (0.0, 0.0, -climb), NAN), dt)
+            thrust = cmd.thrust_norm
+        elif self.landed and thrust <= hover:
+            return PilotCommand(0.0, 0.0, 0.0, thrust)
+        return PilotCommand(r_ref, p_ref, yaw_rate, thrust)
+
+    def _descent_speed(self) -> float:
+        alt = -self.state.pos_ned_m[2]
+        return self.p["LAND_SPEED_M_S"] if alt < 5.0 else max(self.p["LAND_SPEED_M_S"], self.p["PILOT_SPEED_DN"])
+
+    def _land(self, dt: float) -> PilotCommand:
+        if self.landed and self.t - self._landed_since >= LANDED_SETTLE_S:
+            return PilotCommand()
+        hold = self.hold or self._here_target()
+        n, e, _ = hold.pos_ned_m
+        return self._fly(PositionTarget((n, e, NAN), (0.0, 0.0, self._descent_speed()), hold.yaw_rad), dt)
+
+    def _rtl(self, dt: float) -> PilotCommand:
+        s = self.state
+        rtl_d = -max(self.p["RTL_ALT_M"], -s.pos_ned_m[2])
+        if self._rtl_phase == 0:  # climb
+            self.hold = PositionTarget((s.pos_ned_m[0], s.pos_ned_m[1], rtl_d), (0.0, 0.0, 0.0), s.euler_rad[2])
+            self._rtl_phase = 1
+        if self.landed and self._rtl_phase < 3 and self.t - self._landed_since >= LANDED_SETTLE_S:
+            self._rtl_phase = 3
+        h = self.hold
+        assert h is not None
+        if self._rtl_phase == 1:
+            if abs(s.pos_ned_m[2] - h.pos_ned_m[2]) < 0.5:
+                self.hold = PositionTarget((0.0, 0.0, h.pos_ned_m[2]), (0.0, 0.0, 0.0), h.yaw_rad)
+                self._rtl_phase = 2
+            return self._fly(h, dt)
+        if self._rtl_phase == 2:
+            if math.hypot(s.pos_ned_m[0], s.pos_ned_m[1]) < self.p["WP_RADIUS_M"] * 2 and math.hypot(*s.vel_ned_m_s[:2]) < 0.3:
+                self.hold = PositionTarget((0.0, 0.0, NAN), (0.0, 0.0, 0.0), h.yaw_rad)
+                self._rtl_phase = 3
+            return self._fly(h, dt)
+        if self.landed:
+            return PilotCommand()
+        return self._fly(PositionTarget((0.0, 0.0, NAN), (0.0, 0.0, self._descent_speed()), h.yaw_rad), dt)
+
+    # -- AUTO -----------------------------------------------------------------------
+    def _auto_step(self, dt: float) -> PilotCommand:
+        a = self._auto
+        items = self.mission.items
+        if a.version != self.mission.version:
+            self._auto = a = _AutoState(version=self.mission.version)
+        s = self.state
+        while True:
+            seq = self.mission.current
+            if seq >= len(items):
+                tgt = a.last or self._here_target()
+                if self._ground_idle(tgt.pos_ned_m[2]):
+                    return PilotCommand()
+                return self._fly(tgt, dt)
+            item = items[seq]
+            if item.command not in mission.NAV_COMMANDS or (self.pers.mission_home_item and seq == 0):
+                self.mission.current += 1
+                continue
+            break
+        if a.seq != seq:
+            a.seq, a.arrived_t, a.landing = seq, None, False
+            here = s.pos_ned_m
+            if item.command == mission.MAV_CMD_NAV_TAKEOFF:
+                _, _, d = mission.item_target_ned(item, self.home, here)
+                a.target = PositionTarget((here[0], here[1], min(d, -0.5)), (0.0, 0.0, 0.0), s.euler_rad[2])
+                self.flying_intent = True
+            elif item.command == mission.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+                a.target = PositionTarget((0.0, 0.0, min(here[2], -self.p["RTL_ALT_M"])), (0.0, 0.0, 0.0), s.euler_rad[2])
+            elif item.command == mission.MAV_CMD_NAV_LAND:
+                n, e, _ = mission.item_target_ned(item, self.home, here)
+                a.target = PositionTarget((n, e, here[2]), (0.0, 0.0, 0.0), s.euler_rad[2])
+            else:
+                n, e, d = mission.item_target_ned(item, self.home, here)
+                yaw = math.radians(item.params[3]) if math.isfinite(item.params[3]) and item.params[3] != 0 else s.euler_rad[2]
+                a.target = PositionTarget((n, e, d), (0.0, 0.0, 0.0), yaw)
+        tgt = a.target
+        assert tgt is not None
+        if item.command == mission.MAV_CMD_NAV_LAND and a.phase_land:
+            a.landing = True
+            if self.landed:
+                return PilotCommand()
+            return self._fly(PositionTarget((tgt.pos_ned_m[0], tgt.pos_ned_m[1], NAN), (0.0, 0.0, self._descent_speed()),
+                                            tgt.yaw_rad), dt)
+        if self._ground_idle(tgt.pos_ned_m[2]) and item.command != mission.MAV_CMD_NAV_TAKEOFF:
+            return PilotCommand()
+        err = math.dist(s.pos_ned_m, tgt.pos_ned_m)
+        radius = item.params[1] if math.isfinite(item.params[1]) and item.params[1] > 0 else self.p["WP_RADIUS_M"]
+        if item.command == mission.MAV_CMD_NAV_TAKEOFF:
+            reached = abs(s.pos_ned_m[2] - tgt.pos_ned_m[2]) < max(radius, TAKEOFF_DONE_M)
+        else:
+            reached = err < radius
+        if reached and a.arrived_t is None:
+            a.arrived_t = self.t
+            if item.command != mission.MAV_CMD_NAV_LAND:
+                self.send(codec.mission_item_reached(seq), None)
+        if item.command == mission.MAV_CMD_NAV_LAND:
+            if reached or math.hypot(s.pos_ned_m[0] - tgt.pos_ned_m[0], s.pos_ned_m[1] - tgt.pos_ned_m[1]) < radius:
+                a.phase_land = True
+            return self._fly(tgt, dt)
+        hold_s = item.params[0] if item.command in (mission.MAV_CMD_NAV_WAYPOINT, mission.MAV_CMD_NAV_LOITER_TIME) \
+            and math.isfinite(item.params[0]) else 0.0
+        if a.arrived_t is not None and self.t - a.arrived_t >= hold_s:
+            a.last = tgt
+            self.mission.current = seq + 1
+            if self.mission.current < len(items):
+                self.send(codec.mission_current(self.mission.current, len(items)), None)
+        return self._fly(tgt, dt)
+
+
+@dataclass
+class _AutoState:
+    version: int = -1
+    seq: int = -1
+    target: PositionTarget | None = None
+    arrived_t: float | None = None
+    phase_land: bool = False
+    landing: bool = False
+    last: PositionTarget | None = None
+
+
+_QUIET = frozenset({"PARAM_VALUE", "MISSION_ACK", "COMMAND_ACK", "GPS_RAW_INT", "ATTITUDE", "SYS_STATUS",
+                    "RADIO_STATUS", "STATUSTEXT", "SYSTEM_TIME"})
+
+Vehicle._handlers = {
+    "HEARTBEAT": Vehicle._on_heartbeat,
+    "RC_CHANNELS_OVERRIDE": Vehicle._on_rc_override,
+    "MANUAL_CONTROL": Vehicle._on_manual_control,
+    "SET_ATTITUDE_TARGET": Vehicle._on_attitude_target,
+    "SET_POSITION_TARGET_LOCAL_NED": Vehicle._on_position_target,
+    "SET_MODE": Vehicle._on_set_mode,
+    "COMMAND_LONG": Vehicle._on_command_long,
+    "COMMAND_INT": Vehicle._on_command_int,
+    "PARAM_REQUEST_LIST": Vehicle._on_param_request_list,
+    "PARAM_REQUEST_READ": Vehicle._on_param_request_read,
+    "PARAM_SET": Vehicle._on_param_set,
+    "MISSION_COUNT": Vehicle._on_mission_count,
+    "MISSION_ITEM_INT": Vehicle._on_mission_item_int,
+    "MISSION_ITEM": Vehicle._on_mission_item,
+    "MISSION_REQUEST_LIST": Vehicle._on_mission_request_list,
+    "MISSION_REQUEST_INT": Vehicle._on_mission_request_int,
+    "MISSION_REQUEST": Vehicle._on_mission_request,
+    "MISSION_CLEAR_ALL": Vehicle._on_mission_clear_all,
+    "MISSION_SET_CURRENT": Vehicle._on_mission_set_current,
+    "REQUEST_DATA_STREAM": Vehicle._on_request_data_stream,
+    "FILE_TRANSFER_PROTOCOL": Vehicle._on_ftp,
+    "TIMESYNC": Vehicle._on_timesync,
+}
+
+_COMMANDS: dict[int, Callable[..., int]] = {
+    MAV_CMD_COMPONENT_ARM_DISARM: Vehicle._cmd_arm,
+    MAV_CMD_NAV_TAKEOFF: Vehicle._cmd_takeoff,
+    MAV_CMD_NAV_LAND: Vehicle._cmd_land,
+    MAV_CMD_NAV_RETURN_TO_LAUNCH: Vehicle._cmd_rtl,
+    MAV_CMD_DO_SET_MODE: Vehicle._cmd_set_mode,
+    MAV_CMD_DO_REPOSITION: Vehicle._cmd_reposition,
+    MAV_CMD_SET_MESSAGE_INTERVAL: Vehicle._cmd_set_interval,
+    MAV_CMD_GET_MESSAGE_INTERVAL: Vehicle._cmd_get_interval,
+    MAV_CMD_REQUEST_MESSAGE: Vehicle._cmd_request_message,
+    MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: Vehicle._cmd_capabilities,
+    MAV_CMD_GET_HOME_POSITION: Vehicle._cmd_home,
+    MAV_CMD_MISSION_START: Vehicle._cmd_mission_start,
+    MAV_CMD_DO_SET_MISSION_CURRENT: Vehicle._cmd_set_current,
+    MAV_CMD_PREFLIGHT_STORAGE: Vehicle._cmd_storage,
+}
