@@ -47,6 +47,11 @@ class Clock:
     def time_ms(self) -> int:
         return self.time_us // 1000
 
+    def start(self) -> None:
+        """Anchor the real-time schedule: the current tick is due now."""
+        self._anchor_wall = self._now()
+        self._anchor_tick = self.tick
+
     def due_wall_s(self, tick: int) -> float:
         """Monotonic time at which `tick` is scheduled (real-time modes)."""
         if self._anchor_wall is None:

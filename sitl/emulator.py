@@ -335,6 +335,7 @@ class Emulator:
         end_tick = self.clock.tick + int(round(dur * self.cfg.rate_hz)) if dur > 0 else None
         busy = 0.0
         window_start = time.perf_counter()
+        self.clock.start()
         while not self._stop.is_set() and (end_tick is None or self.clock.tick < end_tick):
             t0 = time.perf_counter()
             self.step()
