@@ -33,6 +33,7 @@ from sitl.vehicle import Vehicle
 LOCKSTEP_EPOCH_UNIX_S = 1_767_225_600  # 2026-01-01: SYSTEM_TIME base when no wall clock is used
 PARAMS_PER_TICK = 8
 SCRIPT_KIND = "sitl_script"
+LOG_PEER = ("tlog", 0)  # the log gets the default-rate telemetry even when nobody listens
 
 
 @dataclass(frozen=True)
@@ -321,13 +322,14 @@ class Emulator:
             if not names:
                 v.param_queue.pop(0)
         peers = self.link.peers
+        sched_peers = peers + [LOG_PEER] if self.log is not None else peers
         if v.mode_changed:  # clients (MAVSDK) watch the heartbeat for mode changes: tell them now
             v.mode_changed = False
             self._send_bytes(self.link.pack(self.build("HEARTBEAT")), peers)
-        for name, to in self.sched.due(tick, peers).items():
+        for name, to in self.sched.due(tick, sched_peers).items():
             if name == "SERVO_OUTPUT_RAW" and not v.state.rotor_rad_s:
                 continue
-            self._send_bytes(self.link.pack(self.build(name)), to)
+            self._send_bytes(self.link.pack(self.build(name)), [p for p in to if p is not LOG_PEER])
 
     def run(self, duration_s: float | None = None) -> None:
         """Run until stop(), or for duration_s of simulated time (config duration if None)."""

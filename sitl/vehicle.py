@@ -724,7 +724,16 @@ class Vehicle:
                     self.set_mode(Mode.LAND)
                 elif self.pers.name == "px4":
                     self.set_mode(Mode.HOLD)
-                else:  # ArduPilot: level and hold altitude, stay in GUIDED
+                elif sp.kind == "attitude":  # ArduPilot: level, hold altitude, stay in GUIDED
+                    n, e, d = self.state.pos_ned_m
+                    self.setpoint = Setpoint("level", self.t, PositionTarget((NAN, NAN, d), (0.0, 0.0, 0.0), NAN))
+                    self.target_failsafe = False
+                elif any(x != x for x in sp.target.pos_ned_m) and any(sp.target.vel_ned_m_s):
+                    # ArduPilot: a velocity command that is not renewed stops the vehicle...
+                    stop = PositionTarget((NAN, NAN, NAN), (0.0, 0.0, 0.0), sp.target.yaw_rad)
+                    self.setpoint = Setpoint("velocity", self.t, stop)
+                    self.target_failsafe = False
+                else:  # ...and, stopped, it holds where it is
                     self.setpoint = Setpoint("position", self.t, self._here_target())
                     self.target_failsafe = False
         # GCS heartbeat loss
@@ -844,6 +853,9 @@ class Vehicle:
             self.setpoint = sp = Setpoint("position", self.t, self._here_target())
         if sp.kind == "attitude" and sp.att is not None:
             return self._attitude(sp.att, dt)
+        if sp.kind == "level" and sp.target is not None:
+            cmd = self._fly(sp.target, dt)
+            return PilotCommand(0.0, 0.0, 0.0, cmd.thrust_norm)
         if self.mode == Mode.GUIDED_NOGPS:  # no position control without GPS: level, hold climb 0
             return self._level_hold(dt)
         tgt = sp.target

@@ -79,7 +79,13 @@ class Gcs:
             if time.monotonic() - t0 > wall_s:
                 raise AssertionError("emulator stopped sending telemetry")
 
+    def drain(self) -> None:
+        """Consume what is already queued (so sim-time budgets start from now, not a backlog)."""
+        while self.m.recv_match(blocking=False) is not None:
+            pass
+
     def command(self, cmd: int, *params: float, sim_s: float = 5.0, target_system: int | None = None):
+        self.drain()
         p = list(params) + [0.0] * (7 - len(params))
         self.mav.command_long_send(self.ts if target_system is None else target_system, 1, cmd, 0, *p)
         return self.wait("COMMAND_ACK", lambda m: m.command == cmd, sim_s=sim_s)

@@ -1,0 +1,281 @@
+"""Flights over UDP: the full mission, RC override and MANUAL_CONTROL signs, attitude and
+position targets, failsafes, two emulators side by side, lockstep determinism."""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import pytest
+from pymavlink import mavutil
+
+from models import frames
+from models.loader import bundled_model_path, default_model_path
+from sitl.config import Endpoint, SitlConfig
+from sitl.emulator import Emulator
+from test_sitl_support import Gcs, Running, make_emulator
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
+import mission_box  # noqa: E402  (the example script a user copies)
+
+M = mavutil.mavlink
+NAN = float("nan")
+MODELS = sorted({str(bundled_model_path("physics_default")), str(default_model_path())})
+
+
+@pytest.mark.parametrize("personality", ["ardupilot", "px4"])
+@pytest.mark.parametrize("model", MODELS, ids=lambda p: Path(p).stem)
+def test_full_mission_flight_over_udp(personality, model):
+    emu = make_emulator(speedup=12.0, personality=personality, model=model)
+    th = emu.start_thread()
+    try:
+        r = mission_box.fly_box(f"udpout:127.0.0.1:{emu.link.local_addr[1]}", alt_m=5.0, side_m=10.0, hold_s=1.0)
+    finally:
+        emu.stop()
+        th.join(10)
+        emu.close()
+    assert len(r["errors_m"]) == 4 and max(r["errors_m"]) < 0.5
+    assert r["disarmed"] and abs(r["landed_ned_m"][2]) < 0.05
+    assert math.hypot(*r["landed_ned_m"][:2]) < 0.5  # landed back at the box's start corner
+
+
+def rc(g: Gcs, roll=1500, pitch=1500, thr=1500, yaw=1500):
+    g.mav.rc_channels_override_send(1, 1, roll, pitch, thr, yaw, 65535, 65535, 65535, 65535)
+
+
+def test_rc_override_directions_release_and_timeout():
+    with Running(make_emulator()) as (emu, g):
+        assert g.set_mode(2).result == 0  # ALT_HOLD
+        rc(g, thr=1000)
+        assert g.arm().result == 0
+        up = lambda: rc(g, thr=1900)
+        m = g.wait("LOCAL_POSITION_NED", lambda m: m.z < -4.0, sim_s=10, keep=up)
+        assert m.vz < -0.5  # throttle up -> climbing (NED z negative up)
+        hold = lambda: rc(g)
+        g.fly_for(2.0, keep=hold)
+        z0 = g.last["LOCAL_POSITION_NED"].z
+        g.fly_for(1.0, keep=hold)
+        assert abs(g.last["LOCAL_POSITION_NED"].z - z0) < 0.1  # mid stick holds altitude
+        a = g.wait("ATTITUDE", lambda m: m.roll > math.radians(10), sim_s=2, keep=lambda: rc(g, roll=1800))
+        assert abs(a.pitch) < math.radians(3)  # roll right -> positive roll only
+        g.fly_for(1.0, keep=hold)
+        a = g.wait("ATTITUDE", lambda m: m.pitch > math.radians(10), sim_s=2, keep=lambda: rc(g, pitch=1800))
+        assert abs(a.roll) < math.radians(3)  # pitch stick high PWM -> nose up (positive pitch)
+        g.fly_for(1.0, keep=hold)
+        g.wait("ATTITUDE", lambda m: m.yawspeed > 0.5, sim_s=2, keep=lambda: rc(g, yaw=1800))  # yaw right
+        g.fly_for(1.0, keep=hold)
+        g.wait("LOCAL_POSITION_NED", lambda m: m.vz > 0.3, sim_s=3, keep=lambda: rc(g, thr=1100))  # descend
+        g.fly_for(0.5, keep=hold)
+        # release the throttle channel (0 on ch1-8): no pilot -> RC failsafe -> LAND
+        g.mav.rc_channels_override_send(1, 1, 65535, 65535, 0, 65535, 65535, 65535, 65535, 65535)
+        g.wait("HEARTBEAT", lambda m: m.custom_mode == 9, sim_s=1.5)
+        assert "RC" in g.last["STATUSTEXT"].text or emu.vehicle.rc_failsafe
+
+
+def test_rc_override_timeout_and_loiter_directions():
+    with Running(make_emulator()) as (emu, g):
+        assert g.set_mode(5).result == 0  # LOITER
+        rc(g, thr=1000)
+        assert g.arm().result == 0
+        g.wait("LOCAL_POSITION_NED", lambda m: m.z < -3.0, sim_s=10, keep=lambda: rc(g, thr=1900))
+        g.fly_for(1.0, keep=lambda: rc(g))
+        m = g.wait("LOCAL_POSITION_NED", lambda m: m.vy > 1.5, sim_s=4, keep=lambda: rc(g, roll=1800))
+        assert abs(m.vx) < 0.5  # roll right with heading north -> fly east
+        g.fly_for(2.0, keep=lambda: rc(g))
+        m = g.wait("LOCAL_POSITION_NED", lambda m: m.vx > 1.5, sim_s=4, keep=lambda: rc(g, pitch=1200))
+        assert abs(m.vy) < 0.5  # pitch stick forward (low PWM) -> fly north
+        g.fly_for(2.0, keep=lambda: rc(g))
+        p0 = g.pos()
+        g.fly_for(1.0, keep=lambda: rc(g))
+        assert math.dist(g.pos(), p0) < 0.15  # centred sticks hold position
+        # stop sending: RC_OVERRIDE_TIME (3 s) later the overrides lapse -> failsafe LAND
+        t_last = g.sim_ms
+        g.wait("HEARTBEAT", lambda m: m.custom_mode == 9, sim_s=6)
+        assert 2.5 <= (g.sim_ms - t_last) / 1000 <= 4.2
+
+
+def test_rc_override_only_from_gcs_sysid():
+    with Running(make_emulator(), sysid=200) as (emu, g):  # SYSID_MYGCS is 255
+        g.set_mode(2)
+        before = emu.vehicle.counters.ignored
+        rc(g, thr=1000)
+        g.fly_for(0.3)
+        assert emu.vehicle.stick_input() is None and emu.vehicle.counters.ignored > before
+        emu.params.set("SYSID_MYGCS", 0)  # 0 = any
+        rc(g, thr=1000)
+        g.fly_for(0.3)
+        assert emu.vehicle.stick_input() is not None
+
+
+def test_manual_control_sticks():
+    with Running(make_emulator()) as (emu, g):
+        g.set_mode(2)
+        mc = lambda x=0, y=0, z=500, r=0: g.mav.manual_control_send(1, x, y, z, r, 0)
+        mc(z=0)
+        assert g.arm().result == 0
+        g.wait("LOCAL_POSITION_NED", lambda m: m.z < -3.0, sim_s=10, keep=lambda: mc(z=900))
+        g.fly_for(1.0, keep=mc)
+        g.wait("ATTITUDE", lambda m: m.pitch < -math.radians(8), sim_s=2, keep=lambda: mc(x=600))  # forward
+        g.fly_for(1.0, keep=mc)
+        g.wait("ATTITUDE", lambda m: m.roll > math.radians(8), sim_s=2, keep=lambda: mc(y=600))
+        g.fly_for(1.0, keep=mc)
+        g.wait("ATTITUDE", lambda m: m.yawspeed > 0.4, sim_s=2, keep=lambda: mc(r=600))
+        rcm = g.wait("RC_CHANNELS")
+        assert rcm.chan3_raw == 1500 and rcm.chancount == 8
+
+
+def att_target(g: Gcs, roll_deg: float, pitch_deg: float, thrust: float, yaw_rad: float = 0.0, mask: int = 0b111):
+    q = frames.quat_from_euler(math.radians(roll_deg), math.radians(pitch_deg), yaw_rad)
+    g.mav.set_attitude_target_send(0, 1, 1, mask, list(q), 0, 0, 0, thrust)
+
+
+def test_attitude_target_followed_within_2s_and_timeout_levels():
+    with Running(make_emulator()) as (emu, g):
+        assert g.set_mode(4).result == 0 and g.arm().result == 0
+        assert g.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 6.0).result == 0
+        g.wait("LOCAL_POSITION_NED", lambda m: m.z < -5.8, sim_s=10)
+        g.fly_for(1.0)
+        start = g.sim_ms
+        keep = lambda: att_target(g, 10.0, -5.0, 0.5)  # ArduPilot: thrust 0.5 = hold climb rate 0
+        a = g.wait("ATTITUDE", lambda m: abs(math.degrees(m.roll) - 10) < 1 and abs(math.degrees(m.pitch) + 5) < 1,
+                   sim_s=2.0, keep=keep)
+        assert (g.sim_ms - start) <= 2000
+        g.fly_for(1.0, keep=keep)
+        t = g.wait("ATTITUDE_TARGET")
+        r, p, _ = frames.euler_from_quat(tuple(t.q))
+        assert math.degrees(r) == pytest.approx(10, abs=0.1) and math.degrees(p) == pytest.approx(-5, abs=0.1)
+        assert abs(g.last["LOCAL_POSITION_NED"].vz) < 0.3  # climb-rate semantics: 0.5 holds height
+        # climb-rate demand: 0.8 climbs
+        g.wait("LOCAL_POSITION_NED", lambda m: m.vz < -0.8, sim_s=3, keep=lambda: att_target(g, 0, 0, 0.8))
+        # GUID_TIMEOUT (3 s) without targets -> level and hold
+        g.fly_for(4.0)
+        a = g.wait("ATTITUDE")
+        assert abs(a.roll) < math.radians(2) and abs(a.pitch) < math.radians(2)
+        z = g.pos()[2]
+        g.fly_for(1.0)
+        assert abs(g.pos()[2] - z) < 0.2
+
+
+def test_attitude_target_thrust_is_thrust_with_guid_options():
+    with Running(make_emulator(params={"GUID_OPTIONS": 8})) as (emu, g):
+        g.set_mode(20)  # GUIDED_NOGPS
+        assert g.arm().result == 0
+        g.wait("LOCAL_POSITION_NED", lambda m: m.z < -2.0, sim_s=5, keep=lambda: att_target(g, 0, 0, 0.8))
+        g.wait("LOCAL_POSITION_NED", lambda m: m.vz > 0.5, sim_s=5, keep=lambda: att_target(g, 0, 0, 0.2))
+
+
+def test_px4_offboard_attitude_then_loss_goes_to_hold():
+    with Running(make_emulator(personality="px4")) as (emu, g):
+        hover = emu.vehicle.model.hover_thrust_norm
+        assert g.arm().result == 0
+        amsl = emu.home[2] + 4.0
+        assert g.command(M.MAV_CMD_NAV_TAKEOFF, NAN, NAN, NAN, NAN, NAN, NAN, amsl).result == 0
+        g.wait("HEARTBEAT", lambda m: m.custom_mode == (4 << 16) | (3 << 24), sim_s=15)
+        keep = lambda: att_target(g, -8.0, 6.0, hover)  # PX4: normalised thrust
+        for _ in range(5):
+            keep()
+        assert g.command(M.MAV_CMD_DO_SET_MODE, 1, 6, 0).result == 0  # OFFBOARD
+        g.wait("ATTITUDE", lambda m: abs(math.degrees(m.roll) + 8) < 1 and abs(math.degrees(m.pitch) - 6) < 1,
+               sim_s=2.0, keep=keep)
+        t_last = g.sim_ms
+        g.wait("HEARTBEAT", lambda m: m.custom_mode == (4 << 16) | (3 << 24), sim_s=3)  # COM_OF_LOSS_T 1 s
+        assert (g.sim_ms - t_last) / 1000 <= 2.2
+
+
+def test_position_and_velocity_targets():
+    with Running(make_emulator()) as (emu, g):
+        assert g.set_mode(4).result == 0 and g.arm().result == 0
+        g.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 4.0)
+        g.wait("LOCAL_POSITION_NED", lambda m: m.z < -3.8, sim_s=10)
+        vel = lambda: g.mav.set_position_target_local_ned_send(0, 1, 1, M.MAV_FRAME_LOCAL_NED, 0b110111000111,
+                                                               0, 0, 0, 1.0, -0.5, 0, 0, 0, 0, 0, 0)
+        m = g.wait("LOCAL_POSITION_NED", lambda m: abs(m.vx - 1.0) < 0.1 and abs(m.vy + 0.5) < 0.1, sim_s=4, keep=vel)
+        g.fly_for(4.0)  # velocity target times out (GUID_TIMEOUT) -> stop and hold
+        assert math.hypot(g.last["LOCAL_POSITION_NED"].vx, g.last["LOCAL_POSITION_NED"].vy) < 0.2
+        x, y, z = g.pos()
+        # body-offset frame: 3 m forward (heading north) and 2 m up, yaw to east
+        g.mav.set_position_target_local_ned_send(0, 1, 1, M.MAV_FRAME_BODY_OFFSET_NED, 0b101111111000,
+                                                 3, 0, -2, 0, 0, 0, 0, 0, 0, math.pi / 2, 0)
+        g.wait("LOCAL_POSITION_NED", lambda m: math.dist((m.x, m.y, m.z), (x + 3, y, z - 2)) < 0.2, sim_s=10)
+        g.wait("ATTITUDE", lambda m: abs(m.yaw - math.pi / 2) < 0.05, sim_s=5)
+        # setpoints outside GUIDED are ignored
+        g.set_mode(5)
+        before = emu.vehicle.counters.ignored
+        g.mav.set_position_target_local_ned_send(0, 1, 1, M.MAV_FRAME_LOCAL_NED, 0b110111111000, 0, 0, -4, 0, 0, 0,
+                                                 0, 0, 0, 0, 0)
+        g.fly_for(0.3)
+        assert emu.vehicle.counters.ignored == before + 1
+
+
+def test_gcs_heartbeat_loss_failsafe_lands():
+    with Running(make_emulator(params={"FS_GCS_ACT": 2, "FS_GCS_TIMEOUT": 2.0})) as (emu, g):
+        hb = lambda: g.heartbeat() if g.sim_ms % 1000 < 100 else None
+        assert g.set_mode(4).result == 0 and g.arm().result == 0
+        g.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 4.0)
+        g.wait("LOCAL_POSITION_NED", lambda m: m.z < -3.8, sim_s=10, keep=g.heartbeat)
+        t_last = g.sim_ms
+        g.wait("HEARTBEAT", lambda m: m.custom_mode == 9, sim_s=5)
+        assert 1.8 <= (g.sim_ms - t_last) / 1000 <= 3.0
+        g.wait("HEARTBEAT", lambda m: not m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED, sim_s=20)
+
+
+def test_two_emulators_side_by_side():
+    a, b = make_emulator(system_id=1), make_emulator(system_id=2, personality="px4")
+    with Running(a) as (ea, ga), Running(b) as (eb, gb):
+        gb.ts = 2
+        assert ga.wait("HEARTBEAT").get_srcSystem() == 1 and gb.wait("HEARTBEAT").get_srcSystem() == 2
+        assert ga.set_mode(4).result == 0 and ga.arm().result == 0
+        ga.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 3.0)
+        ga.wait("LOCAL_POSITION_NED", lambda m: m.z < -2.8, sim_s=10)
+        assert eb.vehicle.armed is False and gb.pos()[2] == 0.0
+        before = ea.vehicle.counters.wrong_target
+        ga.mav.command_long_send(2, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 21196, 0, 0, 0, 0, 0)  # meant for 2
+        ga.fly_for(0.3)
+        assert ea.vehicle.counters.wrong_target == before + 1 and ea.vehicle.armed
+        assert gb.arm().result == 0 and eb.vehicle.armed
+        assert ga.wait("HEARTBEAT").autopilot == M.MAV_AUTOPILOT_ARDUPILOTMEGA
+        assert gb.wait("HEARTBEAT").autopilot == M.MAV_AUTOPILOT_PX4
+
+
+SCRIPT = """
+kind: sitl_script
+schema_version: 1
+events:
+  - {t_s: 0.5, name: HEARTBEAT, fields: {type: 6, autopilot: 8}}
+  - {t_s: 1.0, name: COMMAND_LONG, fields: {command: 176, param1: 1, param2: 4}}
+  - {t_s: 1.5, name: COMMAND_LONG, fields: {command: 400, param1: 1}}
+  - {t_s: 2.0, name: COMMAND_LONG, fields: {command: 22, param7: 3.0}}
+  - {t_s: 6.0, name: SET_POSITION_TARGET_LOCAL_NED,
+     fields: {coordinate_frame: 1, type_mask: 3576, x: 2.0, y: 1.0, z: -3.0}}
+  - {t_s: 9.0, name: COMMAND_LONG, fields: {command: 21}}
+"""
+
+
+def _lockstep_run(tmp_path: Path, name: str, seed: int) -> bytes:
+    script = tmp_path / "script.yaml"
+    script.write_text(SCRIPT)
+    log = tmp_path / f"{name}.tlog"
+    cfg = SitlConfig(bind=Endpoint("127.0.0.1", 0), targets=(), lockstep=True, seed=seed, duration_s=12.0,
+                     script=str(script), log=str(log))
+    emu = Emulator(cfg)
+    emu.run()
+    assert emu.vehicle.counters.invalid == 0 and emu.vehicle.mode.value == "LAND"
+    assert math.dist(emu.vehicle.state.pos_ned_m[:2], (2.0, 1.0)) < 0.3
+    emu.close()
+    return log.read_bytes()
+
+
+def test_lockstep_determinism(tmp_path):
+    a = _lockstep_run(tmp_path, "a", 7)
+    b = _lockstep_run(tmp_path, "b", 7)
+    c = _lockstep_run(tmp_path, "c", 8)
+    assert len(a) > 100_000 and a == b
+    assert a != c  # the seed drives the sensor noise
+    # the log is a normal tlog: pymavlink reads it back, inputs included
+    path = tmp_path / "a.tlog"
+    mlog = mavutil.mavlink_connection(str(path))
+    types = set()
+    while (m := mlog.recv_match()) is not None:
+        types.add(m.get_type())
+    assert {"HEARTBEAT", "ATTITUDE", "COMMAND_LONG", "COMMAND_ACK", "SET_POSITION_TARGET_LOCAL_NED"} <= types
