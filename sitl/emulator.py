@@ -116,6 +116,8 @@ class Emulator:
         self.battery = battery.BatteryState()
         self.epoch_unix_s = LOCKSTEP_EPOCH_UNIX_S if cfg.lockstep else time.time()
         self.nonfinite_steps = 0
+        self.handler_errors = 0
+        self.last_handler_error = ""
         self.busy_frac = 0.0
         self._stop = threading.Event()
         self._rotor_max = float(getattr(getattr(model, "params", None), "rotor_speed_max_rad_s", 1000.0))
@@ -296,7 +298,11 @@ class Emulator:
     def _receive(self, inb) -> None:
         if self.log is not None:
             self.log.write(self.clock.time_us, inb.raw)
-        self.vehicle.handle(inb.msg, inb.src_system, inb.src_component, inb.peer)
+        try:
+            self.vehicle.handle(inb.msg, inb.src_system, inb.src_component, inb.peer)
+        except Exception as e:  # a handler bug on odd input must not stop the vehicle; tests assert 0
+            self.handler_errors += 1
+            self.last_handler_error = f"{inb.msg.name}: {type(e).__name__}: {e}"
 
     def step(self) -> None:
         """One tick."""
@@ -366,4 +372,5 @@ class Emulator:
         st = self.link.stats
         return {"t_s": self.clock.t_s, "ticks": self.clock.tick, "rx_packets": st.rx_packets,
                 "tx_packets": st.tx_packets, "rejects": self.rejects()[0], "overruns": self.clock.overruns,
-                "nonfinite_steps": self.nonfinite_steps}
+                "nonfinite_steps": self.nonfinite_steps,
+                "handler_errors": self.handler_errors}

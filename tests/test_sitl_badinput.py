@@ -216,3 +216,55 @@ def test_flood_5000_packets_in_one_second():
         gaps = np.diff(att_ms)
         assert np.all(gaps == 20), gaps[gaps != 20][:10]
         assert abs(g.last["LOCAL_POSITION_NED"].z + 3.0) < 0.3  # still hovering where it was
+
+
+def _random_value(rng, ftype: str, alen: int):
+    def one():
+        if ftype == "float":
+            return float(rng.choice([np.nan, np.inf, -np.inf, 0.0, 1e30, -1e30, rng.normal(0, 1000), rng.random()]))
+        if ftype == "double":
+            return float(rng.normal(0, 1e6))
+        if ftype == "char":
+            return bytes(rng.integers(32, 127, int(rng.integers(0, 16)), dtype=np.uint8))
+        bits = int("".join(ch for ch in ftype if ch.isdigit()) or 8)
+        if ftype.startswith("u"):
+            return int(rng.integers(0, 2**bits, dtype=np.uint64))
+        return int(rng.integers(-(2 ** (bits - 1)), 2 ** (bits - 1), dtype=np.int64))
+    if ftype == "char":
+        return one()
+    return [one() for _ in range(alen)] if alen else one()
+
+
+def test_random_field_values_for_every_handled_message():
+    """Every message the vehicle handles, 300 times each with random (often absurd) field
+    values, some aimed at this vehicle: no handler error, finite state, the loop keeps going."""
+    from sitl.vehicle import Vehicle
+
+    emu = make_emulator(speedup=1.0)
+    rng = np.random.default_rng(3)
+    mv = packer()
+    emu.vehicle.set_mode(emu.vehicle.pers.decode_mode(4))
+    emu.vehicle.arm(force=True)
+    for name in Vehicle._handlers:
+        cls = getattr(mavlink, f"MAVLink_{name.lower()}_message")
+        lengths = dict(zip(cls.ordered_fieldnames, cls.array_lengths))
+        for k in range(300):
+            vals = []
+            for fname, ftype in zip(cls.fieldnames, cls.fieldtypes):
+                v = _random_value(rng, ftype.replace("_t", ""), lengths[fname])
+                if fname in ("target_system", "target") and k % 2 == 0:
+                    v = 1
+                if fname == "target_component" and k % 2 == 0:
+                    v = 1
+                vals.append(v)
+            try:
+                data = cls(*vals).pack(mv)
+            except Exception:
+                continue  # pymavlink itself cannot encode this combination
+            for inb in emu.link.inject(data):
+                emu._receive(inb)
+            emu.step()
+    assert emu.link.stats.rx_packets > 0.8 * 300 * len(Vehicle._handlers)  # they were really delivered
+    assert emu.handler_errors == 0, emu.last_handler_error
+    assert finite_state(emu) and emu.nonfinite_steps == 0
+    emu.close()
