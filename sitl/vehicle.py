@@ -780,7 +780,9 @@ class Vehicle:
             return self._guided(dt)
         if m in (Mode.HOLD, Mode.TAKEOFF):
             if m == Mode.TAKEOFF and self.hold and abs(self.state.pos_ned_m[2] - self.hold.pos_ned_m[2]) < TAKEOFF_DONE_M:
+                target = self.hold
                 self.set_mode(Mode.HOLD)
+                self.hold = target  # hold the takeoff altitude, not where the switch happened
             tgt = self.hold or self._here_target()
             if self._ground_idle(tgt.pos_ned_m[2]):
                 return PilotCommand()
