@@ -50,6 +50,11 @@ class Vehicle:
         self.px4 = hb.autopilot == M.MAV_AUTOPILOT_PX4
         self._last_hb = time.monotonic()
 
+    def close(self) -> None:
+        if getattr(self.m, "logfile", None) is not None:
+            self.m.logfile.close()  # a --tlog being written
+        self.m.close()
+
     def heartbeat(self) -> None:
         self.m.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
 
@@ -155,6 +160,7 @@ def fly_box(connect: str, alt_m: float = 5.0, side_m: float = 10.0, hold_s: floa
             break
         if (v.sim_ms - t_start) / 1000 > 180:
             raise TimeoutError("mission did not finish within 180 s")
+    v.close()
     return {"errors_m": [errors[k] for k in sorted(errors)], "landed_ned_m": list(v.pos),
             "flight_s": (v.sim_ms - t_start) / 1000, "disarmed": not v.armed}
 

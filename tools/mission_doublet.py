@@ -140,6 +140,7 @@ def main(argv: list[str] | None = None) -> int:
         v.hold_for(a.step, 0, 0, 0, th)
         v.recentre()
     v.land()
+    v.close()
     r = {"hover_thrust": th, "response_at_end_of_first_step": peaks, "disarmed": not v.armed}
     print(json.dumps(r) if a.json else f"doublets flown; hover thrust {th:.3f}; landed and disarmed: {r['disarmed']}")
     return 0 if r["disarmed"] else 1

@@ -68,6 +68,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{name}: {len(steps)} steps, {segments[name]['t1_s'] - t0:.1f} s", file=sys.stderr)
         v.recentre()
     v.land()
+    v.close()
     r = {"hover_thrust": th, "segments": segments, "disarmed": not v.armed, "seed": a.seed}
     print(json.dumps(r) if a.json else f"identification flight done ({', '.join(segments)}); disarmed: {r['disarmed']}")
     return 0 if r["disarmed"] else 1
