@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import struct
 import sys
 import time
 
@@ -50,9 +51,13 @@ class Vehicle:
         self.px4 = hb.autopilot == M.MAV_AUTOPILOT_PX4
         self._last_hb = time.monotonic()
 
+    def log_to(self, path: str) -> None:
+        """Write every message received to a .tlog (8-byte big-endian µs timestamp + packet)."""
+        self.tlog = open(path, "wb")
+
     def close(self) -> None:
-        if getattr(self.m, "logfile", None) is not None:
-            self.m.logfile.close()  # a --tlog being written
+        if getattr(self, "tlog", None) is not None:
+            self.tlog.close()
         self.m.close()
 
     def heartbeat(self) -> None:
@@ -65,6 +70,8 @@ class Vehicle:
         msg = self.m.recv_match(blocking=True, timeout=0.2)
         if msg is None or msg.get_type() == "BAD_DATA":
             return None
+        if getattr(self, "tlog", None) is not None:
+            self.tlog.write(struct.pack(">Q", int(time.time() * 1e6)) + msg.get_msgbuf())
         if getattr(msg, "time_boot_ms", None) is not None:
             self.sim_ms = max(self.sim_ms, msg.time_boot_ms)
         t = msg.get_type()

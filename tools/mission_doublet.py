@@ -104,7 +104,7 @@ class AttitudeFlight(Vehicle):
 def connect(url: str, tlog: str | None, alt_m: float) -> AttitudeFlight:
     v = AttitudeFlight(url)
     if tlog:
-        v.m.setup_logfile(tlog)
+        v.log_to(tlog)
     v.m.mav.command_long_send(*v.target, M.MAV_CMD_REQUEST_MESSAGE, 0, 242, 0, 0, 0, 0, 0, 0)
     home = v.wait("HOME_POSITION", sim_s=10)
     v.home_amsl, v.home_latlon = home.altitude / 1000, (home.latitude, home.longitude)
