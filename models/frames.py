@@ -469,3 +469,15 @@ def accel_ned_from_specific_force_array(euler_rad: np.ndarray, f_frd_m_s2: np.nd
     a = np.einsum("...ij,...j->...i", rot_from_euler_array(euler_rad), np.asarray(f_frd_m_s2, dtype=float))
     a[..., 2] += g_m_s2
     return a
+
+
+def geodetic_to_ned_array(lat_deg: np.ndarray, lon_deg: np.ndarray, alt_m: np.ndarray, home: Vec3) -> np.ndarray:
+    """Vectorised geodetic_to_ned: (n,) lat, lon [deg], alt [m] -> (n, 3) NED [m] about home."""
+    lat, lon = np.radians(np.asarray(lat_deg, float)), np.radians(np.asarray(lon_deg, float))
+    alt = np.asarray(alt_m, float)
+    sl = np.sin(lat)
+    n = WGS84_A_M / np.sqrt(1.0 - WGS84_E2 * sl * sl)
+    ecef = np.stack([(n + alt) * np.cos(lat) * np.cos(lon), (n + alt) * np.cos(lat) * np.sin(lon),
+                     (n * (1.0 - WGS84_E2) + alt) * sl], axis=-1)
+    d = ecef - np.asarray(_geodetic_to_ecef(*home))
+    return d @ np.asarray(_ecef_to_ned_matrix(home[0], home[1])).T

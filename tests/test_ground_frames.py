@@ -73,3 +73,15 @@ def test_accel_from_specific_force():
     # level, 2 m/s² of forward specific force while holding height: 2 m/s² north at yaw 0, east at 90°
     np.testing.assert_allclose(frames.accel_ned_from_specific_force_array(
         np.array([0.0, 0.0, math.pi / 2]), np.array([2.0, 0.0, -9.80665])), [0, 2, 0], atol=1e-12)
+
+
+def test_geodetic_to_ned_array_matches_scalar():
+    home = (47.397742, 8.545594, 488.0)
+    lat = np.array([47.397742, 47.40, 47.39, 47.5])
+    lon = np.array([8.545594, 8.55, 8.54, 8.4])
+    alt = np.array([488.0, 500.0, 480.0, 1000.0])
+    got = frames.geodetic_to_ned_array(lat, lon, alt, home)
+    for i in range(4):
+        np.testing.assert_allclose(got[i], frames.geodetic_to_ned(lat[i], lon[i], alt[i], home), atol=1e-6)
+    np.testing.assert_allclose(got[0], 0.0, atol=1e-9)
+    assert got[1, 0] > 200 and got[1, 2] < -11  # north of home and higher: negative down

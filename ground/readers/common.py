@@ -113,14 +113,20 @@ def segments_from_samples(t_s: np.ndarray, modes: list[str], armed: list[bool],
     return segs
 
 
-def intervals_from_mask(t_s: np.ndarray, mask: np.ndarray) -> list[tuple[float, float]]:
-    """[start, end] times of runs where mask is true (a run ends at its last true sample)."""
+def intervals_from_mask(t_s: np.ndarray, mask: np.ndarray, t_end_s: float | None = None) -> list[tuple[float, float]]:
+    """[start, end] times of runs where a sampled state is true.
+
+    A state holds until the next sample, so a run ends at the first false sample after it
+    (or at t_end_s, default the last sample time, when it is true to the end).
+    """
     t, m = np.asarray(t_s, float), np.asarray(mask, bool)
     if not m.any():
         return []
+    end_all = float(t[-1]) if t_end_s is None else max(float(t_end_s), float(t[-1]))
     edges = np.diff(np.concatenate([[0], m.astype(np.int8), [0]]))
-    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
-    return [(float(t[a]), float(t[b])) for a, b in zip(starts, ends) if t[b] > t[a]]
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    out = [(float(t[a]), float(t[b]) if b < t.size else end_all) for a, b in zip(starts, ends)]
+    return [(a, b) for a, b in out if b > a]
 
 
 def derive_yaw_rate(builder: SeriesBuilder) -> None:

@@ -29,7 +29,7 @@ from pymavlink import mavutil
 from ground.flightlog import FlightLog
 from ground.readers import common
 from ground.readers.sticks import AXES, StickMap
-from ground.readers.tlog_scan import TlogIndex, decode, message_id, scan
+from ground.readers.tlog_scan import TlogIndex, decode, message_id, message_name, scan
 from models import frames
 
 MAV_TYPE_GCS = 6
@@ -150,7 +150,7 @@ def read_tlog(path: str | Path, stick_map: StickMap | None = None, commands: str
         if fix.any():
             lat, lon, alt = f["lat"][fix] * 1e-7, f["lon"][fix] * 1e-7, f["alt"][fix] * 1e-3
             home = (float(lat[0]), float(lon[0]), float(alt[0]))
-            ned = np.array([frames.geodetic_to_ned(a, o, h, home) for a, o, h in zip(lat, lon, alt)])
+            ned = frames.geodetic_to_ned_array(lat, lon, alt, home)
             for k, sig in enumerate(("x_ned_m", "y_ned_m", "z_ned_m")):
                 b.put(sig, t[fix], ned[:, k], "GLOBAL_POSITION_INT.lat/lon/alt (about the first fix)")
         for sig, fld in (("vx_ned_m_s", "vx"), ("vy_ned_m_s", "vy"), ("vz_ned_m_s", "vz")):
@@ -168,7 +168,7 @@ def read_tlog(path: str | Path, stick_map: StickMap | None = None, commands: str
         segments = common.segments_from_samples(t, modes, list(hb["base_mode"] & ARMED_FLAG > 0), t_end)
     meta = {"source": str(path), "reader": "tlog", "vehicle_system_id": sysid, "vehicle_component_id": compid,
             "time_base": clock.base,
-            "messages": {index.names()[int(m)]: int(c) for m, c in zip(*np.unique(index.msgid, return_counts=True))},
+            "messages": {message_name(int(m)): int(c) for m, c in zip(*np.unique(index.msgid, return_counts=True))},
             "messages_used": used, "truncated_bytes": index.truncated_bytes,
             "skipped_bytes": index.skipped_bytes, "bad_crc": {str(k): v for k, v in index.bad_crc.items()}}
     if hb.size:
@@ -178,8 +178,8 @@ def read_tlog(path: str | Path, stick_map: StickMap | None = None, commands: str
         meta["stick_map"] = sticks.describe()
     t, es = get("EXTENDED_SYS_STATE")
     if es.size:
-        meta["airborne_intervals_s"] = [list(iv) for iv in
-                                        common.intervals_from_mask(t, np.isin(es["landed_state"], IN_AIR_STATES))]
+        air = np.isin(es["landed_state"], IN_AIR_STATES)
+        meta["airborne_intervals_s"] = [list(iv) for iv in common.intervals_from_mask(t, air, t_end)]
     return common.finish(b, segments, meta)
 
 

@@ -48,7 +48,7 @@ class TlogIndex:
     def padded(self) -> np.ndarray:
         """The file as uint8 with a zero tail, so gathers past a short last packet stay in bounds."""
         if self._padded is None:
-            self._padded = np.concatenate([np.frombuffer(self.data, np.uint8), np.zeros(600, np.uint8)])
+            self._padded = np.concatenate([np.frombuffer(self.data, np.uint8), np.zeros(900, np.uint8)])
         return self._padded
 
     def __len__(self) -> int:
@@ -190,13 +190,16 @@ def _decode(index: TlogIndex, name: str, sysid: int | None, compid: int | None):
     if rows_idx.size == 0:
         return Decoded(np.zeros(0, np.uint64), np.zeros(0, np.uint8), np.zeros(0, np.uint8), np.zeros(0, dt))
     buf = index.padded()
+    # every window of 300 bytes, as a view: taking rows copies only the bytes each packet needs
+    windows = np.lib.stride_tricks.sliding_window_view(buf, 300)
     start, magic, length = index.start[rows_idx], index.magic[rows_idx], index.length[rows_idx]
     hdr = np.where(magic == 0xFD, 10, 6)  # magic + header bytes before the payload
     # CRC covers everything after the magic up to the payload end, then crc_extra
     covered = hdr - 1 + length
-    cols = np.arange(int(covered.max()))
-    region = buf[start[:, None] + 1 + cols[None, :]]
-    region *= cols[None, :] < covered[:, None]
+    width = int(covered.max())
+    cols = np.arange(width)
+    region = windows[start + 1, :width]
+    region = region * (cols[None, :] < covered[:, None])
     crc = crc_mcrf4xx(region, covered, cls.crc_extra)
     crc_pos = start + hdr + length
     wire = buf[crc_pos].astype(np.uint32) | (buf[crc_pos + 1].astype(np.uint32) << 8)
@@ -206,7 +209,6 @@ def _decode(index: TlogIndex, name: str, sysid: int | None, compid: int | None):
         rows_idx, start, hdr, length = rows_idx[ok], start[ok], hdr[ok], length[ok]
     # payload, zero-padded to the full struct (MAVLink 2 trims trailing zeros)
     pcols = np.arange(dt.itemsize)
-    payload = buf[(start + hdr)[:, None] + pcols[None, :]]
-    payload *= pcols[None, :] < length[:, None]
+    payload = windows[start + hdr, : dt.itemsize] * (pcols[None, :] < length[:, None])
     fields = np.ascontiguousarray(payload).view(dt).reshape(-1)
     return Decoded(index.t_us[rows_idx], index.sysid[rows_idx], index.compid[rows_idx], fields)

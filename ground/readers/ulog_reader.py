@@ -111,14 +111,6 @@ def from_topics(topics: dict[str, dict[str, np.ndarray]], t_end: float, meta: di
     meta = {**meta, "end_s": t_end}
     if (d := topics.get("vehicle_land_detected")) is not None:
         t = t_of(d)
-        landed = d["landed"].astype(bool)
-        # state samples are sparse (on change): airborne from a 'not landed' sample to the next sample
-        edges = np.append(t, t_end)
-        air: list[list[float]] = []
-        for i in np.flatnonzero(~landed):
-            if air and air[-1][1] == edges[i]:
-                air[-1][1] = float(edges[i + 1])
-            else:
-                air.append([float(edges[i]), float(edges[i + 1])])
+        air = [list(iv) for iv in common.intervals_from_mask(t, ~d["landed"].astype(bool), t_end)]
         meta["airborne_intervals_s"] = air
     return common.finish(b, segments, meta)
