@@ -14,7 +14,7 @@ from ground.readers import detect_format
 
 
 def _rates(counts: dict[str, int], spans: dict[str, float]) -> dict[str, dict]:
-    return {k: {"count": int(c), "rate_hz": round(c / spans[k], 2) if spans.get(k, 0) > 0 else None}
+    return {k: {"count": int(c), "rate_hz": round((c - 1) / spans[k], 2) if spans.get(k, 0) > 0 else None}
             for k, c in sorted(counts.items(), key=lambda kv: -kv[1])}
 
 
@@ -54,18 +54,20 @@ def contents(path: str | Path) -> dict:
     elif fmt == "dataflash":
         from pymavlink import DFReader
 
+        from ground.readers.dataflash import _columns_fast
+
         df = DFReader.DFReader_binary(str(path), zero_time_base=False)
-        counts, first, last = {}, {}, {}
-        while (m := df.recv_msg()) is not None:
-            k = m.get_type()
-            counts[k] = counts.get(k, 0) + 1
-            tu = getattr(m, "TimeUS", None)
-            if tu is not None:
-                first.setdefault(k, tu)
-                last[k] = tu
-        spans = {k: (last[k] - first[k]) * 1e-6 for k in last}
-        out.update(messages=_rates(counts, spans),
-                   duration_s=(max(last.values()) - min(first.values())) * 1e-6 if last else 0.0)
+        counts, spans, first, last = {}, {}, [], []
+        for name, tid in sorted(df.name_to_id.items()):
+            n = len(df.offsets[tid])
+            if not n or name == "FMT":
+                continue
+            counts[name] = n
+            t = (_columns_fast(df, name) or {}).get("t")
+            if t is not None and t.size:
+                spans[name] = float(t.max() - t.min())
+                first.append(float(t.min())), last.append(float(t.max()))
+        out.update(messages=_rates(counts, spans), duration_s=max(last) - min(first) if last else 0.0)
     elif fmt == "csv":
         from ground.readers.table import read_header, read_table
 

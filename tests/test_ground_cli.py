@@ -37,6 +37,17 @@ def test_inspect_text_and_real_files(shared_data, capsys):
     assert info["flight"]["missing"] == ["yaw_rate_ref_rad_s"] and info["rows"] > 4000
 
 
+def test_inspect_dataflash(tmp_path, capsys):
+    from test_ground_dataflash import _write_bin
+
+    p = tmp_path / "f.bin"
+    _write_bin(p)
+    assert main(["inspect", str(p), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["messages"]["IMU"]["count"] == 400 and info["messages"]["ATT"]["rate_hz"] == pytest.approx(100.0)
+    assert [g["mode"] for g in info["flight"]["segments"]][:3] == ["STABILIZE", "STABILIZE", "ALT_HOLD"]
+
+
 def test_inspect_errors_are_one_line(tmp_path, capsys):
     bad = tmp_path / "x.dat"
     bad.write_bytes(b"\x00\x01\x02 not a log")

@@ -72,3 +72,16 @@ def test_dataflash_rcin_fallback_and_missing(tmp_path):
     assert log.meta["found"]["roll_ref_rad"] == "RCIN.C1 (stick map)"
     assert "roll_rad" in log.meta["missing"] and "pitch_rad" in log.meta["missing"]
     assert log.has("p_rad_s") and log.meta["found"]["p_rad_s"] == "IMU.GyrX"
+
+
+def test_fast_path_equals_pymavlink_message_path(tmp_path):
+    from ground.readers.dataflash import read_dataflash
+
+    p = tmp_path / "f.bin"
+    _write_bin(p, n=50)
+    fast, slow = read_dataflash(p), read_dataflash(p, fast=False)
+    assert set(fast.series) == set(slow.series)
+    for n in fast.series:
+        np.testing.assert_array_equal(fast.series[n].t_s, slow.series[n].t_s)
+        np.testing.assert_allclose(fast.series[n].v, slow.series[n].v, rtol=1e-12)
+    assert fast.segments == slow.segments and fast.meta["messages"] == slow.meta["messages"]

@@ -13,6 +13,7 @@ Messages (ArduCopter names; angles logged in degrees, rates in deg/s, times Time
 from __future__ import annotations
 
 import math
+import re
 from collections import defaultdict
 from pathlib import Path
 
@@ -23,43 +24,90 @@ from ground.readers import common
 from ground.readers.sticks import AXES, StickMap
 from models import frames
 
-TYPES = ["ATT", "RATE", "CTUN", "IMU", "XKF1", "NKF1", "RCIN", "MODE", "ARM", "EV"]
+DATA_TYPES = ["ATT", "RATE", "CTUN", "IMU", "XKF1", "NKF1", "RCIN"]
+STATE_TYPES = ["MODE", "ARM", "EV"]
+INSTANCED = {"IMU": "I", "XKF1": "C", "NKF1": "C"}  # keep instance / EKF core 0 only
 EV_ARMED, EV_DISARMED = 10, 11
 D2R = math.pi / 180.0
+_NP = {"b": "i1", "B": "u1", "h": "<i2", "H": "<u2", "i": "<i4", "I": "<u4", "f": "<f4", "d": "<f8",
+       "q": "<i8", "Q": "<u8", "e": "<f2"}
 
 
-def read_dataflash(path: str | Path, stick_map: StickMap | None = None) -> FlightLog:
+def _columns_fast(df, name: str) -> dict[str, np.ndarray] | None:
+    """All records of one message type at once, from DFReader's own index and formats.
+
+    pymavlink parses the FMT records and indexes every record's offset; the fields are then
+    unpacked with one numpy structured view instead of one Python object per record. None
+    when this pymavlink lacks the index (the caller then iterates recv_match).
+    """
+    tid = getattr(df, "name_to_id", {}).get(name)
+    if tid is None or not hasattr(df, "offsets"):
+        return None
+    fmt = df.formats[tid]
+    tokens = re.findall(r"(\d*)([a-zA-Z])", fmt.msg_struct.lstrip("<"))
+    fields = [(c, f"S{k or 1}" if code == "s" else _NP[code]) for c, (k, code) in zip(fmt.columns, tokens)]
+    dt = np.dtype(fields)
+    buf = np.frombuffer(df.data_map, np.uint8)
+    offs = np.asarray(df.offsets[tid], np.int64) + 3  # after the 0xA3 0x95 type header
+    offs = offs[offs + dt.itemsize <= buf.size]
+    if offs.size == 0 or dt.itemsize == 0:
+        return {}
+    rec = np.lib.stride_tricks.sliding_window_view(buf, dt.itemsize)[offs].copy().view(dt).reshape(-1)
+    out = {}
+    for col, mult in zip(fmt.columns, fmt.msg_mults):
+        if rec.dtype[col].kind in "iuf":
+            out[col] = rec[col].astype(float) * (mult if mult else 1.0)
+    if "TimeUS" in out:
+        out["t"] = out["TimeUS"] * 1e-6
+    return out
+
+
+def _columns_slow(df, types: list[str]) -> dict[str, dict[str, np.ndarray]]:
+    cols: dict[str, dict[str, list]] = defaultdict(lambda: defaultdict(list))
+    df.rewind()
+    while (m := df.recv_match(type=types)) is not None:
+        d = cols[m.get_type()]
+        d["t"].append(m.TimeUS * 1e-6)
+        for f in m.get_fieldnames():
+            v = getattr(m, f)
+            if isinstance(v, (int, float)):
+                d[f].append(v)
+    return {k: {f: np.asarray(v, float) for f, v in d.items()} for k, d in cols.items()}
+
+
+def read_dataflash(path: str | Path, stick_map: StickMap | None = None, fast: bool = True) -> FlightLog:
     from pymavlink import DFReader
 
     df = DFReader.DFReader_binary(str(path), zero_time_base=False)
-    cols: dict[str, dict[str, list]] = defaultdict(lambda: defaultdict(list))
+    arr: dict[str, dict[str, np.ndarray]] = {}
+    slow = []
+    for name in DATA_TYPES:
+        got = _columns_fast(df, name) if fast else None
+        if got is None:
+            slow.append(name)
+        elif got:
+            arr[name] = got
+    if slow:
+        arr.update(_columns_slow(df, slow))
+    counts = {k: int(v["t"].size) for k, v in arr.items() if "t" in v}
+    for name, inst in INSTANCED.items():
+        if name in arr and inst in arr[name]:
+            keep = arr[name][inst] == 0
+            arr[name] = {k: v[keep] for k, v in arr[name].items()}
+    # modes and arming: few records, read through DFReader (it names the modes)
     mode_t, mode_names, arm_t, arm_v = [], [], [], []
-    counts: dict[str, int] = defaultdict(int)
-    t_last = 0.0
-    while (m := df.recv_match(type=TYPES)) is not None:
-        name = m.get_type()
-        counts[name] += 1
-        t = m.TimeUS * 1e-6
-        t_last = max(t_last, t)
+    df.rewind()
+    while (m := df.recv_match(type=STATE_TYPES)) is not None:
+        name, t = m.get_type(), m.TimeUS * 1e-6
+        counts[name] = counts.get(name, 0) + 1
         if name == "MODE":
-            mode_t.append(t)
-            mode_names.append(df.flightmode)
-            continue
-        if name == "ARM":
+            mode_t.append(t), mode_names.append(df.flightmode)
+        elif name == "ARM":
             arm_t.append(t), arm_v.append(bool(m.ArmState))
-            continue
-        if name == "EV":
-            if m.Id in (EV_ARMED, EV_DISARMED):
-                arm_t.append(t), arm_v.append(m.Id == EV_ARMED)
-            continue
-        inst = getattr(m, "I", getattr(m, "C", 0))
-        if name in ("IMU", "XKF1", "NKF1") and inst != 0:
-            continue
-        d = cols[name]
-        d["t"].append(t)
-        for f in m.get_fieldnames():
-            d[f].append(getattr(m, f))
-    arr = {k: {f: np.asarray(v, float) for f, v in d.items() if f != "Mode"} for k, d in cols.items()}
+        elif m.Id in (EV_ARMED, EV_DISARMED):
+            arm_t.append(t), arm_v.append(m.Id == EV_ARMED)
+    t_last = max([float(v["t"].max()) for v in arr.values() if "t" in v and v["t"].size] + mode_t + arm_t + [0.0])
+
     b = common.SeriesBuilder()
 
     def put(sig: str, msg: str, fld: str, scale: float = 1.0) -> None:
