@@ -152,9 +152,15 @@ def align(log: FlightLog, rate_hz: float, signals: Sequence[str], max_gap_s: flo
     log.require(signals, "alignment")
     held = set(COMMANDS if commands is None else commands) & set(signals)
     keep = select(log, modes, airborne) if (modes is not None or airborne is not None) else [(log.t_range_s, None)]
+    # non-finite samples are missing samples: they open gaps, they are never interpolated
+    src = {}
+    for name in signals:
+        t_src, v_src = log.series[name]
+        ok = np.isfinite(t_src) & np.isfinite(v_src)
+        src[name] = (t_src[ok], v_src[ok])
     valid = [(log.t_range_s[0], log.t_range_s[1])]
     for name in signals:
-        valid = _intersect(valid, coverage(log.series[name].t_s, max_gap_s))
+        valid = _intersect(valid, coverage(src[name][0], max_gap_s))
     out: list[AlignedSegment] = []
     for iv, mode in keep:
         for lo, hi in _intersect(valid, [iv]):
@@ -165,8 +171,7 @@ def align(log: FlightLog, rate_hz: float, signals: Sequence[str], max_gap_s: flo
             t = t[(t >= lo) & (t <= hi)]  # guard the ends against rounding
             if t.size < 2:
                 continue
-            cols = {n: (hold(log.series[n].t_s, log.series[n].v, t) if n in held
-                        else interpolate(log.series[n].t_s, log.series[n].v, t, n in WRAPPING_ANGLES))
+            cols = {n: (hold(*src[n], t) if n in held else interpolate(*src[n], t, n in WRAPPING_ANGLES))
                     for n in signals}
             out.append(AlignedSegment(t, cols, mode))
     return out

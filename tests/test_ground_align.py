@@ -68,3 +68,13 @@ def test_missing_signal_named():
 
 def test_coverage():
     assert coverage(np.array([0.0, 0.1, 0.2, 1.0, 1.1]), 0.15) == [(0.0, 0.2), (1.0, 1.1)]
+
+
+def test_nan_samples_are_gaps():
+    t = np.arange(0.0, 2.0, 0.01)
+    v = np.sin(t)
+    v[80:100] = np.nan  # 0.2 s of dropped samples
+    log = FlightLog({"roll_rad": Series(t, v)})
+    segs = align(log, 100.0, ["roll_rad"], max_gap_s=0.05)
+    assert len(segs) == 2 and all(np.isfinite(s.columns["roll_rad"]).all() for s in segs)
+    assert segs[0].t_s[-1] == pytest.approx(0.79) and segs[1].t_s[0] == pytest.approx(1.0)

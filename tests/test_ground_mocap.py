@@ -177,3 +177,11 @@ def test_vicon_nexus_trajectories_export(tmp_path):
     np.testing.assert_allclose(track.t_s, [0.01, 0.02, 0.03])
     assert list(track.n_visible) == [5, 4, 5]
     np.testing.assert_allclose(track.pos_ned_m, np.tile(T_ned, (3, 1)), atol=1e-6)
+
+
+def test_shipped_example_layout_loads():
+    from importlib import resources
+
+    lay = load_layout(resources.files("ground").joinpath("data/mocap_layout_example.yaml"))
+    assert lay.names == ("front", "left", "back", "right", "mast") and lay.world == "nwu"
+    np.testing.assert_allclose(lay.body_frd_m[1], [0.0, -0.35, -0.03])  # FLU left, up -> FRD

@@ -201,3 +201,12 @@ def test_stick_map_yaml(tmp_path):
     p.write_text("kind: stick_map\nschema_version: 1\nmax_tilt: 45\n")
     with pytest.raises(SchemaError, match="max_tilt"):
         load_stick_map(p)
+
+
+def test_shipped_stick_map_is_the_default():
+    from importlib import resources
+
+    from ground.readers.sticks import load_stick_map
+
+    m = load_stick_map(resources.files("ground").joinpath("data/sticks_arducopter.yaml"))
+    assert m == StickMap()
