@@ -66,7 +66,7 @@ def _write(track, out: Path, smooth: bool) -> None:
         r = smooth_positions(track.t_s, track.pos_ned_m, NoiseModel(position_sd_m=max(float(res), 1e-4)))
         for k, ax in enumerate("xyz"):
             cols[f"v{ax}_ned_m_s"], cols[f"a{ax}_ned_m_s2"] = r.vel_ned_m_s[:, k], r.acc_ned_m_s2[:, k]
-        print(f"smoother: {r.noise.describe()}", file=sys.stderr)
+        print(f"smoother: {r.describe()}", file=sys.stderr)
     cols["residual_m"], cols["markers_visible"] = track.residual_m, track.n_visible.astype(float)
     names = list(cols)
     with open(out, "w", encoding="utf-8") as f:

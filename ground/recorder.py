@@ -93,9 +93,11 @@ class Recorder:
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, lambda *_: self.stop())
 
-    def _pump(self, src, dsts: list) -> int:
+    def _pump(self, src, dsts: list, budget: int = 2000) -> int:
+        """Record (and forward) what `src` has ready, at most `budget` packets per call, so a
+        flooding link still lets the loop flush, report status and serve the other links."""
         n = 0
-        while True:
+        while n < budget:
             try:
                 msg = src.recv_msg()
             except (OSError, ConnectionError):
@@ -118,6 +120,7 @@ class Recorder:
                 except OSError:
                     pass  # a GCS that went away must not stop the recording
             n += 1
+        return n
 
     def run(self, duration_s: float | None = None, status: Callable[[RecorderStats], None] | None = None,
             status_interval_s: float = 1.0) -> RecorderStats:

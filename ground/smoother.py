@@ -36,11 +36,12 @@ class NoiseModel:
     jerk_psd: float | None = None  # None: maximum likelihood per axis over JERK_PSD_GRID
     order: int = 4  # 4: (p, v, a, j) driven by white snap; 3: (p, v, a) driven by white jerk
 
-    def describe(self) -> str:
+    def describe(self, accelerometer: bool = True) -> str:
         drive = "white jerk" if self.order == 3 else "white snap"
         psd = "ML-tuned per axis" if self.jerk_psd is None else f"{self.jerk_psd:g}"
-        return (f"{self.order}-state kinematic model per NED axis driven by {drive} (PSD {psd}); position "
-                f"noise σ = {self.position_sd_m:g} m; accelerometer noise σ = {self.accel_sd_m_s2:g} m/s²")
+        acc = f"; accelerometer noise σ = {self.accel_sd_m_s2:g} m/s²" if accelerometer else "; no accelerometer"
+        return (f"{self.order}-state kinematic model per NED axis driven by {drive} (PSD {psd}); "
+                f"position noise σ = {self.position_sd_m:g} m{acc}")
 
 
 @dataclass(frozen=True)
@@ -53,6 +54,10 @@ class SmoothResult:
     jerk_psd: tuple[float, float, float]  # the PSD used on each axis
     log_likelihood: float
     noise: NoiseModel
+    accelerometer: bool = False
+
+    def describe(self) -> str:
+        return self.noise.describe(self.accelerometer) + ", PSD used " + ", ".join(f"{q:.3g}" for q in self.jerk_psd)
 
 
 def _transition(dt: float, order: int) -> np.ndarray:
@@ -185,7 +190,7 @@ def smooth_positions(t_s: np.ndarray, pos_ned_m: np.ndarray, noise: NoiseModel =
         psds.append(psd)
         ll_total += ll
     return SmoothResult(t, out_x[:, :, 0], out_x[:, :, 1], out_x[:, :, 2], out_sd, tuple(psds), ll_total,
-                        replace(noise))
+                        replace(noise), acc is not None)
 
 
 # ---------------------------------------------------------------- baselines
@@ -246,15 +251,16 @@ def compare_on_synthetic(rng: np.random.Generator, position_sd_m: float = 1e-3, 
     def rmse(x, y):
         return float(np.sqrt(np.mean((x[edge] - y[edge]) ** 2)))
 
-    # Savitzky–Golay with the window that is best against the truth (an oracle choice)
-    best = min((savgol_derivatives(t, z, w) for w in (0.11, 0.15, 0.21, 0.25, 0.31, 0.41, 0.51)),
-               key=lambda va: rmse(va[0], v) / rmse(fd_v, v) + rmse(va[1], a) / rmse(fd_a, a))
+    # Savitzky–Golay with, for each quantity, the window that is best against the truth: an
+    # oracle choice no real data allows, so the strongest possible version of the baseline
+    sg_all = [savgol_derivatives(t, z, w) for w in (0.07, 0.11, 0.15, 0.21, 0.25, 0.31, 0.41, 0.51, 0.71)]
     return {"vel_rmse_m_s": {"kf_rts": rmse(kf.vel_ned_m_s, v), "savgol": rmse(sg_v, v),
-                             "savgol_oracle_window": rmse(best[0], v), "finite_diff": rmse(fd_v, v)},
+                             "savgol_oracle_window": min(rmse(x[0], v) for x in sg_all), "finite_diff": rmse(fd_v, v)},
             "acc_rmse_m_s2": {"kf_rts": rmse(kf.acc_ned_m_s2, a), "savgol": rmse(sg_a, a),
-                              "savgol_oracle_window": rmse(best[1], a), "finite_diff": rmse(fd_a, a)},
+                              "savgol_oracle_window": min(rmse(x[1], a) for x in sg_all),
+                              "finite_diff": rmse(fd_a, a)},
             "pos_rmse_m": {"kf_rts": rmse(kf.pos_ned_m, p), "raw": rmse(z, p)},
-            "jerk_psd": list(kf.jerk_psd), "noise_model": kf.noise.describe()}
+            "jerk_psd": list(kf.jerk_psd), "noise_model": kf.describe()}
 
 
 # ---------------------------------------------------------------- FlightLog front end
@@ -290,6 +296,6 @@ def smooth_log(log, noise: NoiseModel = NoiseModel(), use_accelerometer: bool = 
         series[f"v{ax}_ned_m_s"] = Series(t, r.vel_ned_m_s[:, k])
         series[f"a{ax}_ned_m_s2"] = Series(t, r.acc_ned_m_s2[:, k])
     meta = dict(log.meta)
-    meta["smoother"] = {"method": "filterpy Kalman filter + RTS smoother", "noise_model": r.noise.describe(),
+    meta["smoother"] = {"method": "filterpy Kalman filter + RTS smoother", "noise_model": r.describe(),
                         "jerk_psd": list(r.jerk_psd), "accelerometer": use_accelerometer}
     return FlightLog(series, list(log.segments), meta)
