@@ -3,6 +3,8 @@
 Writes the log in a temporary directory (never kept unless --keep), then times, on the same
 file in the same run:
 - ours, framing only: ground.readers.tlog_scan.scan (every record indexed);
+- ours, decode all: scan + CRC check + field decode of every message type in the file
+  (the like-for-like comparison with mavlogdump, which decodes everything);
 - ours, full: ground.readers.read_log -> FlightLog (CRC-checked decode of the messages used);
 - anchor: `mavlogdump.py FILE` (pymavlink's tool, output to /dev/null), as a subprocess;
 - anchor 2: a mavutil.mavlink_connection(FILE).recv_msg() loop in-process (parsing only).
@@ -48,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
     from pymavlink import mavutil
 
     from ground.readers import read_log
-    from ground.readers.tlog_scan import scan
+    from ground.readers.tlog_scan import decode, scan
     from ground.tlog_synth import write_synthetic_tlog
 
     tmp = None if args.keep else tempfile.TemporaryDirectory(prefix="bench_readers_")
@@ -62,6 +64,13 @@ def main(argv: list[str] | None = None) -> int:
         mb = path.stat().st_size / 1e6
         t_scan, ix = _timed(lambda: scan(path))
         t_read, log = _timed(lambda: read_log(path))
+
+        def decode_all() -> int:
+            index = scan(path)
+            return sum(decode(index, name).fields.size for name in index.names().values()
+                       if not name.startswith("UNKNOWN_"))
+
+        t_all, n_all = _timed(decode_all)
         print("running mavlogdump.py ...", file=sys.stderr)
         t_dump, rc = _timed(lambda: subprocess.run(_mavlogdump() + [str(path)], stdout=subprocess.DEVNULL,
                                                    stderr=subprocess.DEVNULL).returncode)
@@ -80,6 +89,7 @@ def main(argv: list[str] | None = None) -> int:
             tmp.cleanup()
 
     rows = [("ours: scan (framing, all records)", t_scan, len(ix)),
+            ("ours: scan + CRC + decode every message", t_all, n_all),
             ("ours: read_log -> FlightLog", t_read, len(ix)),
             ("pymavlink mavlogdump.py (anchor)", t_dump, packets),
             ("pymavlink mavutil recv_msg loop", t_loop, n_loop)]
@@ -90,6 +100,9 @@ def main(argv: list[str] | None = None) -> int:
     result = {
         "file_mb": round(mb, 2), "packets": packets, "signals": len(log.series),
         "scan_s": round(t_scan, 3), "scan_mb_s": round(mb / t_scan, 2), "scan_msgs_s": round(len(ix) / t_scan),
+        "decode_all_s": round(t_all, 3), "decode_all_mb_s": round(mb / t_all, 2),
+        "decode_all_msgs_s": round(n_all / t_all), "decode_all_msgs": n_all,
+        "ratio_decode_all_vs_mavlogdump": round(t_dump / t_all, 1),
         "read_log_s": round(t_read, 3), "read_log_mb_s": round(mb / t_read, 2),
         "read_log_msgs_s": round(len(ix) / t_read),
         "mavlogdump_s": round(t_dump, 3), "mavlogdump_mb_s": round(mb / t_dump, 3),
