@@ -15,39 +15,54 @@ from scipy import linalg
 
 from models import gp_kernel as gk
 from models.gp_base import GPBase, check_training_data
+from models import gp_sparse as sparse
 from models.gp_sparse import SparseGP
 from models.schema import Fields, SchemaError
 
 __all__ = ["ExactGP", "SparseGP", "gp_from_dict", "check_training_data", "SchemaError"]
 
 
-# Hyperparameter search on at most this many points by default: on the benchmark's NARX
-# thrust data, 256 points give the same validation RMSE as all 2000 (tools/bench_gp.py).
-DEFAULT_HYPER_SUBSET = 256
+# Inducing inputs of the VFE bound that polishes the hyperparameters on all N points: on the
+# benchmark's NARX data, 64 reach the exact likelihood's optimum to within a nat.
+POLISH_INDUCING = 64
 
 
 class ExactGP(GPBase):
     """Exact GP regression: O(N^3) fit, O(N) mean per point.
 
-    fit() maximises the exact log marginal likelihood; with `hyper_subset` the search runs on
-    a random subset of that many points (the hyperparameters of a smooth map are well
-    determined by a few hundred samples), and the final posterior always uses every point.
+    Hyperparameters maximise the log marginal likelihood (analytic gradient, L-BFGS-B in
+    log space) in two stages, because one exact evaluation costs O(N^3): the restarts are
+    screened on the exact likelihood of 128 random points, then the best start is polished
+    on all N points, by default with the VFE bound (`polish_inducing` inducing inputs,
+    O(N M^2) per evaluation; it approaches the exact likelihood from below), or with
+    hyper="exact" on the exact likelihood itself. The posterior (alpha) is exact, on all N.
     """
 
     TYPE = "exact"
 
     def fit(self, x: Any, y: Any, restarts: int = 3, rng: np.random.Generator | None = None,
-            max_iter: int = 200, hyper_subset: int | None = DEFAULT_HYPER_SUBSET,
-            theta: Any = None) -> "ExactGP":
+            max_iter: int = 200, hyper: str = "vfe", polish_inducing: int = POLISH_INDUCING,
+            polish_evals: int | None = None, theta: Any = None) -> "ExactGP":
         """Fit on X (N, D), y (N,).
 
         restarts: L-BFGS-B starts (the first from the data scales, the others random around
-        it), screened on 128 points, the best polished on the hyperparameter subset.
-        hyper_subset: points the hyperparameter search uses (None: all N); the posterior
-        (alpha) always uses all N. theta (log space) skips the search and is used as is.
-        rng draws the restarts and subsets (default: a fixed seed, so fits repeat)."""
+        it); max_iter: iterations per run; hyper: "vfe" or "exact" polish (see the class);
+        polish_evals caps the polish's evaluations (None: to convergence). theta (log space)
+        skips the search and is used as is. rng draws the restarts, the screening subset and
+        the inducing inputs (default: a fixed seed, so fits repeat)."""
+        if hyper not in ("vfe", "exact"):
+            raise ValueError(f"hyper must be 'vfe' or 'exact', got {hyper!r}")
         x, y, xs, ys, rng = self._start_fit(x, y, rng)
-        self.theta = self._initial_hyper(xs, ys, theta, restarts, rng, max_iter, hyper_subset)
+        if theta is not None:
+            self.theta = self._check_theta(theta, x.shape[1])
+        else:
+            self.theta = self._screen(xs, ys, restarts, rng, max_iter)
+            if x.shape[0] > gk.SCREEN_POINTS and hyper == "exact":
+                self.theta, _ = gk.maximise(lambda t: gk.exact_lml(t, xs, ys), self.theta, 1, rng,
+                                            max_iter, polish_evals)
+            elif x.shape[0] > gk.SCREEN_POINTS:
+                zs = sparse.inducing_for(self.theta, xs, polish_inducing, rng)
+                self.theta = sparse.polish(self.theta, zs, xs, ys, "vfe", rng, max_iter, polish_evals)
         self.inputs = x.copy()
         h = gk.unpack(self.theta, x.shape[1])
         chol = self._factor(xs, h)

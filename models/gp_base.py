@@ -79,16 +79,16 @@ class GPBase:
         self._train = (xs, ys)
         return x, y, xs, ys, (rng if rng is not None else np.random.default_rng(0))
 
-    def _initial_hyper(self, xs: np.ndarray, ys: np.ndarray, theta: Any, restarts: int,
-                       rng: np.random.Generator, max_iter: int, subset: int | None) -> np.ndarray:
-        """`theta` as given (checked), else the exact-likelihood search (on `subset` points)."""
-        n_w = xs.shape[1] if self.ard else 1
-        if theta is None:
-            return gk.search_exact(xs, ys, n_w, restarts, rng, max_iter, subset)
+    def _check_theta(self, theta: Any, dim: int) -> np.ndarray:
+        n_w = dim if self.ard else 1
         theta = np.array(theta, dtype=float)
         if theta.shape != (n_w + 2,):
             raise ValueError(f"theta must have {n_w + 2} entries, got {theta.shape}")
         return theta
+
+    def _screen(self, xs: np.ndarray, ys: np.ndarray, restarts: int, rng: np.random.Generator,
+                max_iter: int) -> np.ndarray:
+        return gk.screen_restarts(xs, ys, xs.shape[1] if self.ard else 1, restarts, rng, max_iter)
 
     # -- prediction ---------------------------------------------------------------
     def _as_inputs(self, xs: Any) -> np.ndarray:

@@ -29,8 +29,10 @@ LOG_V1_BOUNDS = (math.log(1e-3), math.log(1e3))
 FTOL = 1e-7
 GTOL = 1e-3
 
-# Points on which restarts are screened before the best start is polished (search_exact).
+# Points on which restarts are screened before the best start is polished (screen_restarts),
+# and the looser tolerance of that screening.
 SCREEN_POINTS = 128
+SCREEN_FTOL = 1e-5
 
 
 class Hyper(NamedTuple):
@@ -72,12 +74,21 @@ def sq_dist(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
 
 
 def se(a: np.ndarray, b: np.ndarray, w: np.ndarray, v1: float) -> np.ndarray:
-    """Noise-free kernel matrix C(a_p, b_q)."""
-    d = sq_dist(a, b, w)
-    d *= -0.5
-    d += math.log(v1)           # v1 exp(-d/2) = exp(log v1 - d/2): one pass fewer
-    np.exp(d, out=d)
-    return d
+    """Noise-free kernel matrix C(a_p, b_q).
+
+    Built as exp(log v1 - |a_p|^2/2 - |b_q|^2/2 + a_p.b_q) in the w-scaled coordinates, the
+    exponent capped at log v1 (a squared distance cannot be negative): five passes over the
+    (P, Q) array, which is what costs at a few hundred points."""
+    sw = np.sqrt(w)
+    az = a * sw
+    bz = b * sw
+    log_v1 = math.log(v1)
+    e = az @ bz.T
+    e += (log_v1 - 0.5 * np.einsum("ij,ij->i", az, az))[:, None]
+    e -= 0.5 * np.einsum("ij,ij->i", bz, bz)[None, :]
+    np.minimum(e, log_v1, out=e)
+    np.exp(e, out=e)
+    return e
 
 
 def cholesky_jitter(k: np.ndarray, max_tries: int = 6) -> np.ndarray:
@@ -105,9 +116,10 @@ def exact_lml(theta: np.ndarray, x: np.ndarray, y: np.ndarray) -> tuple[float, n
     L = -1/2 log|K| - 1/2 y^T K^-1 y - N/2 log 2 pi,
     dL/dtheta_i = 1/2 tr((a a^T - K^-1) dK/dtheta_i), a = K^-1 y.
     In log space: dK/dlog v1 = Kf, dK/dlog v0 = v0 I, dK/dlog w_d = -1/2 w_d D_d o Kf with
-    D_d the squared differences along input d. The w_d terms use
-    sum_pq W_pq (x_pd - x_qd)^2 = 2 sum_p x_pd^2 (W 1)_p - 2 x_d^T W x_d (W symmetric),
-    so no (N, N, D) array is ever built.
+    D_d the squared differences along input d. With W = (a a^T - K^-1) o Kf the w_d terms
+    use sum_pq W_pq (x_pd - x_qd)^2 = 2 sum_p x_pd^2 (W 1)_p - 2 x_d^T W x_d, so no
+    (N, N, D) array is built; and the a a^T o Kf part of W only enters through Kf a = y - v0 a
+    and Kf (a o x), so the N x N work is K^-1 and M = K^-1 o Kf alone.
     """
     n, dim = x.shape
     h = unpack(theta, dim)
@@ -121,23 +133,24 @@ def exact_lml(theta: np.ndarray, x: np.ndarray, y: np.ndarray) -> tuple[float, n
     # K^-1 from the factor (LAPACK potri: about a third of cho_solve against the identity).
     # potri fills the lower triangle; the factor's upper triangle is zero, so adding the
     # transpose and halving the diagonal gives the full symmetric inverse.
-    kinv, info = linalg.lapack.dpotri(chol, lower=1)
+    kinv, info = linalg.lapack.dpotri(chol, lower=1, overwrite_c=1)
     if info != 0:
         raise linalg.LinAlgError(f"potri failed (info={info})")
     kinv += kinv.T
     kinv.flat[:: n + 1] *= 0.5
-    wmat = np.outer(alpha, alpha)
-    wmat -= kinv                                # W0 = a a^T - K^-1
-    tr_w0 = float(np.trace(wmat))
-    wmat *= kf                                  # W = W0 o Kf
-    g_v1 = 0.5 * float(wmat.sum())
-    g_v0 = 0.5 * h.v0 * tr_w0
-    r = wmat.sum(1)
-    quad = np.einsum("pd,pd->d", x, wmat @ x)   # x_d^T W x_d
-    s_d = 2.0 * ((x * x).T @ r) - 2.0 * quad
+    tr_kinv = float(np.trace(kinv))
+    m = kinv
+    m *= kf                                           # M = K^-1 o Kf
+    m_rows = m.sum(1)
+    kf_a = y - h.v0 * alpha                           # Kf a
+    r = alpha * kf_a - m_rows                         # W 1
+    g_v1 = 0.5 * float(r.sum())
+    g_v0 = 0.5 * h.v0 * (float(alpha @ alpha) - tr_kinv)
+    ax = alpha[:, None] * x
+    wx = alpha[:, None] * (kf @ ax) - m @ x           # W x
+    s_d = 2.0 * ((x * x).T @ r) - 2.0 * np.einsum("pd,pd->d", x, wx)
     g_w = -0.25 * h.w * s_d
-    n_w = theta.size - 2
-    if n_w == 1:
+    if theta.size - 2 == 1:
         g_w = np.array([g_w.sum()])
     return value, np.concatenate([g_w, [g_v0, g_v1]])
 
@@ -151,9 +164,11 @@ def initial_theta(x: np.ndarray, n_w: int) -> np.ndarray:
 
 
 def maximise(objective: Callable[[np.ndarray], tuple[float, np.ndarray]], theta0: np.ndarray,
-             restarts: int, rng: np.random.Generator, max_iter: int) -> tuple[np.ndarray, float]:
+             restarts: int, rng: np.random.Generator, max_iter: int, max_evals: int | None = None,
+             ftol: float | None = None) -> tuple[np.ndarray, float]:
     """Maximise objective (value, grad) with L-BFGS-B from theta0 and `restarts - 1` random
-    starts around it (log-normal, 1.5 e-folds per parameter, clipped to the bounds).
+    starts around it (log-normal, 1.5 e-folds per parameter, clipped to the bounds); at most
+    max_iter iterations and max_evals objective evaluations per start.
 
     A start whose kernel matrix cannot be factored scores -inf and is skipped."""
     bnds = bounds(theta0.size - 2)
@@ -174,7 +189,8 @@ def maximise(objective: Callable[[np.ndarray], tuple[float, np.ndarray]], theta0
         start = theta0 if i == 0 else theta0 + rng.normal(0.0, 1.5, theta0.size)
         start = np.clip(start, lo, hi)
         res = minimize(neg, start, jac=True, method="L-BFGS-B", bounds=bnds,
-                       options={"maxiter": max_iter, "ftol": FTOL, "gtol": GTOL})
+                       options={"maxiter": max_iter, "maxfun": max_evals or 15000,
+                                "ftol": ftol or FTOL, "gtol": GTOL})
         if np.isfinite(res.fun) and -res.fun > best_v and res.fun < 1e24:
             best_t, best_v = np.asarray(res.x, dtype=float), -float(res.fun)
     return best_t, best_v
@@ -202,22 +218,21 @@ class Standardiser(NamedTuple):
         return (y - self.y_mean) / self.y_scale
 
 
-def search_exact(xs: np.ndarray, ys: np.ndarray, n_w: int, restarts: int, rng: np.random.Generator,
-                 max_iter: int, subset: int | None, screen: int = SCREEN_POINTS) -> np.ndarray:
-    """theta maximising the exact marginal likelihood of (xs, ys) (standardised data), or of
-    a random subset of `subset` points of it when there are more.
+def screen_restarts(xs: np.ndarray, ys: np.ndarray, n_w: int, restarts: int,
+                    rng: np.random.Generator, max_iter: int, screen: int = SCREEN_POINTS) -> np.ndarray:
+    """theta maximising the exact marginal likelihood of a random `screen`-point part of the
+    standardised data, best of `restarts` starts (all of the data when it is that small).
 
-    Restarts are screened cheaply: all of them run on a random `screen`-point part of that
-    subset, and only the best is polished on the whole subset (one more L-BFGS-B run, which
-    starts near the optimum and so takes few steps)."""
-    if subset is not None and xs.shape[0] > subset:
-        idx = np.sort(rng.choice(xs.shape[0], subset, replace=False))
-        xs, ys = xs[idx], ys[idx]
-    theta0 = initial_theta(xs, n_w)
-    if restarts > 1 and xs.shape[0] > screen:
-        part = np.sort(rng.choice(xs.shape[0], screen, replace=False))
-        xp, yp = xs[part], ys[part]
-        theta0, _ = maximise(lambda t: exact_lml(t, xp, yp), theta0, restarts, rng, max_iter)
-        restarts = 1
-    theta, _ = maximise(lambda t: exact_lml(t, xs, ys), theta0, restarts, rng, max_iter)
+    This is the cheap first stage of every fit: one evaluation costs O(screen^3), so the
+    restarts cost little; the caller then polishes the best start on all points. (The
+    polish matters: time-series residuals are heavy-tailed, a few transients dominate, and a
+    subset that misses them underestimates the noise.)"""
+    if xs.shape[0] <= screen:
+        theta, _ = maximise(lambda t: exact_lml(t, xs, ys), initial_theta(xs, n_w), restarts, rng,
+                            max_iter)
+        return theta
+    part = np.sort(rng.choice(xs.shape[0], screen, replace=False))
+    xp, yp = xs[part], ys[part]
+    theta, _ = maximise(lambda t: exact_lml(t, xp, yp), initial_theta(xs, n_w), restarts, rng,
+                        max_iter, ftol=SCREEN_FTOL)
     return theta

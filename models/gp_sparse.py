@@ -138,13 +138,37 @@ class _Terms:
         return np.concatenate([g_w, [g_v0, g_v1]])
 
 
+def objective(theta: np.ndarray, zs: np.ndarray, xs: np.ndarray, ys: np.ndarray,
+              method: str) -> tuple[float, np.ndarray]:
+    """(F, dF/dtheta): FITC log marginal likelihood or VFE bound, standardised data."""
+    terms = _Terms(theta, zs, xs, ys, method)
+    return terms.value, terms.gradient(theta, zs, xs, ys, method)
+
+
+def inducing_for(theta: np.ndarray, xs: np.ndarray, m: int, rng: np.random.Generator) -> np.ndarray:
+    """m inducing inputs (standardised units): k-means++ in the metric of theta's kernel,
+    so they spread along the inputs the kernel is sensitive to; all of xs when m >= N."""
+    if m >= xs.shape[0]:
+        return xs.copy()
+    sw = np.sqrt(gk.unpack(theta, xs.shape[1]).w)
+    return kmeanspp(xs * sw, m, rng) / sw
+
+
+def polish(theta: np.ndarray, zs: np.ndarray, xs: np.ndarray, ys: np.ndarray, method: str,
+           rng: np.random.Generator, max_iter: int, max_evals: int | None) -> np.ndarray:
+    """One L-BFGS-B run of the sparse objective from theta, inducing inputs held fixed."""
+    theta, _ = gk.maximise(lambda t: objective(t, zs, xs, ys, method), theta, 1, rng, max_iter, max_evals)
+    return theta
+
+
 class SparseGP(GPBase):
     """Inducing-point GP for N above a few thousand; same interface as ExactGP.
 
-    fit(): hyperparameters by default from the exact likelihood on a random subset of
-    `hyper_subset` points (`hyper="subset"`), or by maximising the sparse objective itself
-    with its analytic gradient (`hyper="sparse"`, O(N M^2) per evaluation); inducing inputs
-    by k-means++ in the kernel's metric (or given); then the sparse posterior on all points.
+    fit(): restarts screened on the exact likelihood of 128 random points; M inducing inputs
+    by k-means++ in that kernel's metric (or given); with hyper="sparse" (default) the
+    hyperparameters are then polished on all N with the sparse objective itself (FITC
+    likelihood or VFE bound, analytic gradient, O(N M^2) per evaluation); then the sparse
+    posterior on all points.
     """
 
     TYPE = "sparse"
@@ -160,26 +184,31 @@ class SparseGP(GPBase):
         self._b_matrix: np.ndarray | None = None
 
     def fit(self, x: Any, y: Any, restarts: int = 3, rng: np.random.Generator | None = None,
-            max_iter: int = 200, hyper_subset: int | None = 512, theta: Any = None,
-            hyper: str = "subset", inducing_inputs: Any = None) -> "SparseGP":
-        """Fit on X (N, D), y (N,). `theta` fixes the hyperparameters (log space);
-        `inducing_inputs` (M, D, raw units) fixes Z; with M >= N and no Z given, Z = X."""
-        if hyper not in ("subset", "sparse"):
-            raise ValueError(f"hyper must be 'subset' or 'sparse', got {hyper!r}")
+            max_iter: int = 200, polish_evals: int | None = 40, theta: Any = None,
+            hyper: str = "sparse", inducing_inputs: Any = None) -> "SparseGP":
+        """Fit on X (N, D), y (N,).
+
+        polish_evals caps the evaluations of the sparse polish (None: to convergence);
+        hyper="screen" skips that polish. theta (log space) fixes the hyperparameters and
+        skips both stages. inducing_inputs (M, D, raw units) fixes Z; with M >= N and no Z
+        given, Z = X."""
+        if hyper not in ("sparse", "screen"):
+            raise ValueError(f"hyper must be 'sparse' or 'screen', got {hyper!r}")
         x, y, xs, ys, rng = self._start_fit(x, y, rng)
-        self.theta = theta = self._initial_hyper(xs, ys, theta, restarts, rng, max_iter, hyper_subset)
+        if theta is not None:
+            self.theta = self._check_theta(theta, x.shape[1])
+        else:
+            self.theta = self._screen(xs, ys, restarts, rng, max_iter)
         if inducing_inputs is not None:
             z_raw = np.array(inducing_inputs, dtype=float).reshape(-1, x.shape[1])
         elif self.n_inducing >= x.shape[0]:
-            z_raw = x.copy()
+            z_raw = x.copy()               # exactly the training inputs: M = N equals exact
         else:
-            sw = np.sqrt(gk.unpack(theta, x.shape[1]).w)
-            z_raw = kmeanspp(xs * sw, self.n_inducing, rng) / sw * self.scaler.x_scale + self.scaler.x_mean
+            z_raw = inducing_for(self.theta, xs, self.n_inducing, rng) * self.scaler.x_scale + self.scaler.x_mean
         self.inputs = z_raw
-        zs = self.scaler.x(z_raw)       # what _build_cache derives: one source of truth
-        if hyper == "sparse":
-            self.theta, _ = gk.maximise(lambda t: self._objective(t, zs, xs, ys), self.theta, 1, rng,
-                                        max_iter)
+        zs = self.scaler.x(z_raw)          # what _build_cache derives: one source of truth
+        if theta is None and hyper == "sparse":
+            self.theta = polish(self.theta, zs, xs, ys, self.method, rng, max_iter, polish_evals)
         terms = _Terms(self.theta, zs, xs, ys, self.method)
         self.alpha = terms.alpha_u()
         self._b_matrix = terms.b
@@ -187,16 +216,13 @@ class SparseGP(GPBase):
         self._var_cache = (terms.lc, terms.lb)
         return self
 
-    def _objective(self, theta: np.ndarray, zs: np.ndarray, xs: np.ndarray, ys: np.ndarray):
-        terms = _Terms(theta, zs, xs, ys, self.method)
-        return terms.value, terms.gradient(theta, zs, xs, ys, self.method)
-
     def log_marginal_likelihood(self, theta: Any) -> tuple[float, np.ndarray]:
         """(F, dF/dtheta): the FITC marginal likelihood or the VFE bound, on the last fit's
         standardised data and inducing inputs; theta in log space [log w.., log v0, log v1]."""
         if self._train is None:
             raise RuntimeError("log_marginal_likelihood needs the training data of a fit()")
-        return self._objective(np.asarray(theta, dtype=float), self.scaler.x(self.inputs), *self._train)
+        return objective(np.asarray(theta, dtype=float), self.scaler.x(self.inputs), *self._train,
+                         self.method)
 
     def _explained(self, ks: np.ndarray) -> np.ndarray:
         # k*^T (Kuu^-1 - A^-1) k* = |Lc^-1 k*|^2 - |LB^-1 Lc^-1 k*|^2

@@ -79,15 +79,16 @@ def test_fit_recovers_known_function_and_noise():
     assert np.max(np.abs(g)) < 1e-2 * 300
 
 
-def test_hyper_subset_fit_is_close_to_full_fit():
-    x, y, _ = known_data(600, noise=0.05)
-    xt, _, ft = known_data(200, seed=9)
-    full = ExactGP().fit(x, y)
-    sub = ExactGP().fit(x, y, hyper_subset=200)
-    r_full = np.sqrt(np.mean((full.predict(xt) - ft) ** 2))
-    r_sub = np.sqrt(np.mean((sub.predict(xt) - ft) ** 2))
-    assert r_sub < 1.3 * r_full
-    assert sub.inputs.shape[0] == 600          # the posterior uses every point
+def test_vfe_polish_reaches_the_exact_optimum():
+    """The default search (screened restarts, VFE polish on all points) against the exact
+    likelihood maximised on all points: the same likelihood to within 1 nat."""
+    x, y, _ = known_data(400, noise=0.05)
+    fast = ExactGP().fit(x, y)
+    full = ExactGP().fit(x, y, hyper="exact")
+    l_fast, _ = full.log_marginal_likelihood(fast.theta)
+    l_full, _ = full.log_marginal_likelihood(full.theta)
+    assert l_fast == pytest.approx(l_full, abs=1.0)
+    assert l_full > full.log_marginal_likelihood(gk.initial_theta(x, 3))[0] + 50.0
 
 
 def test_fast_path_and_gradient_match_batch_predict():
@@ -182,13 +183,13 @@ def test_vfe_bound_is_below_exact_likelihood():
 def test_sparse_fit_on_many_points_tracks_the_function(method):
     x, y, _ = known_data(4000, noise=0.05)
     xt, _, ft = known_data(300, seed=9)
-    sp = SparseGP(n_inducing=100, method=method).fit(x, y, hyper_subset=400)
+    sp = SparseGP(n_inducing=100, method=method).fit(x, y, hyper="screen")
     rmse = float(np.sqrt(np.mean((sp.predict(xt) - ft) ** 2)))
     assert rmse < 0.03
     _, var = sp.predict(xt, return_var=True)
     assert np.all(var > 0.5 * 0.05 ** 2)         # never below the noise it learnt
-    refined = SparseGP(n_inducing=100, method=method).fit(
-        x, y, hyper="sparse", hyper_subset=400, max_iter=30)
+    refined = SparseGP(n_inducing=100, method=method).fit(x, y)
+    assert np.array_equal(refined.inputs, sp.inputs)           # same search, same Z
     assert refined.log_marginal_likelihood(refined.theta)[0] >= sp.log_marginal_likelihood(sp.theta)[0] - 1e-6
 
 

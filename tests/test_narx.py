@@ -13,14 +13,9 @@ from models.schema import SchemaError
 
 
 def steps(n: int, rng: np.random.Generator, lo: float = -1.0, hi: float = 1.0) -> np.ndarray:
-    """Random steps held 5..30 samples: a smoothed random input with every frequency."""
-    out = np.empty(n)
-    i = 0
-    while i < n:
-        hold = int(rng.integers(5, 31))
-        out[i: i + hold] = rng.uniform(lo, hi)
-        i += hold
-    return out
+    """Random levels held 5..30 samples: a smoothed random input with every frequency."""
+    levels = rng.uniform(lo, hi, n // 5 + 1)
+    return np.repeat(levels, rng.integers(5, 31, levels.size))[:n]
 
 
 def linear_system(u: np.ndarray) -> np.ndarray:

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import time
 from pathlib import Path
@@ -115,9 +114,24 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--n-val", type=int, default=2000, help="validation samples")
     ap.add_argument("--quick", action="store_true", help="small sizes, for a smoke run")
     ap.add_argument("--no-sklearn", action="store_true", help="skip the anchor (ours only)")
+    ap.add_argument("--threads", type=int, default=1,
+                    help="BLAS threads for both libraries (1: steady figures on a shared box)")
     args = ap.parse_args(argv)
     if args.quick:
         args.sizes, args.sparse_sizes, args.n_val = [300, 600], [3000], 1000
+    try:
+        from threadpoolctl import threadpool_limits   # ships with scikit-learn
+    except ImportError:
+        if not args.no_sklearn:
+            print("scikit-learn is not installed: pip install -e '.[bench]' (or --no-sklearn)",
+                  file=sys.stderr)
+            return 2
+        return run(args)
+    with threadpool_limits(limits=args.threads):
+        return run(args)
+
+
+def run(args: argparse.Namespace) -> int:
 
     n_train = max(args.sizes + args.sparse_sizes) + LAGS
     t0 = time.perf_counter()
@@ -129,7 +143,13 @@ def main(argv: list[str] | None = None) -> int:
     x_va, t_va = regressors(u_va, y_va, LAGS)
     n_free = min(1000, len(u_va))
     result: dict = {"data": {"system": "physics_vehicle thrust", "dt_s": DT_S, "noise_n": NOISE_N,
-                             "lags": LAGS, "n_val": int(len(t_va))}, "exact": [], "sparse": []}
+                             "lags": LAGS, "n_val": int(len(t_va))}, "blas_threads": args.threads,
+                    "exact": [], "sparse": []}
+
+    # Warm-up: first calls pay for lazy imports and BLAS start-up; keep that out of both timings.
+    ExactGP().fit(x_all[:64], t_all[:64], restarts=1)
+    if not args.no_sklearn:
+        sklearn_model(x_all[:64], t_all[:64], seed=0)
 
     rows = []
     ours_latency_model = None
