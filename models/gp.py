@@ -22,27 +22,22 @@ from models.schema import Fields, SchemaError
 __all__ = ["ExactGP", "SparseGP", "gp_from_dict", "check_training_data", "SchemaError"]
 
 
-# Inducing inputs of the VFE bound that polishes the hyperparameters on all N points: on the
-# benchmark's NARX data, 64 reach the exact likelihood's optimum to within a nat.
-POLISH_INDUCING = 64
-
-
 class ExactGP(GPBase):
     """Exact GP regression: O(N^3) fit, O(N) mean per point.
 
     Hyperparameters maximise the log marginal likelihood (analytic gradient, L-BFGS-B in
     log space) in two stages, because one exact evaluation costs O(N^3): the restarts are
     screened on the exact likelihood of 128 random points, then the best start is polished
-    on all N points, by default with the VFE bound (`polish_inducing` inducing inputs,
-    O(N M^2) per evaluation; it approaches the exact likelihood from below), or with
+    on all N points, by default with the VFE bound (64 k-means++ inducing inputs,
+    O(N 64^2) per evaluation; it approaches the exact likelihood from below), or with
     hyper="exact" on the exact likelihood itself. The posterior (alpha) is exact, on all N.
     """
 
     TYPE = "exact"
 
     def fit(self, x: Any, y: Any, restarts: int = 3, rng: np.random.Generator | None = None,
-            max_iter: int = 200, hyper: str = "vfe", polish_inducing: int = POLISH_INDUCING,
-            polish_evals: int | None = None, theta: Any = None) -> "ExactGP":
+            max_iter: int = 200, hyper: str = "vfe", polish_evals: int | None = None,
+            theta: Any = None) -> "ExactGP":
         """Fit on X (N, D), y (N,).
 
         restarts: L-BFGS-B starts (the first from the data scales, the others random around
@@ -61,8 +56,7 @@ class ExactGP(GPBase):
                 self.theta, _ = gk.maximise(lambda t: gk.exact_lml(t, xs, ys), self.theta, 1, rng,
                                             max_iter, polish_evals)
             elif x.shape[0] > gk.SCREEN_POINTS:
-                zs = sparse.inducing_for(self.theta, xs, polish_inducing, rng)
-                self.theta = sparse.polish(self.theta, zs, xs, ys, "vfe", rng, max_iter, polish_evals)
+                self.theta = sparse.vfe_polish(self.theta, xs, ys, rng, max_iter, polish_evals)
         self.inputs = x.copy()
         h = gk.unpack(self.theta, x.shape[1])
         chol = self._factor(xs, h)

@@ -161,14 +161,27 @@ def polish(theta: np.ndarray, zs: np.ndarray, xs: np.ndarray, ys: np.ndarray, me
     return theta
 
 
+# Inducing inputs of the VFE bound that polishes hyperparameters on all N points (the
+# default of both GPs): on the benchmark's NARX data 64 reach the exact likelihood's optimum
+# to within a nat, at O(N 64^2) per evaluation.
+POLISH_INDUCING = 64
+
+
+def vfe_polish(theta: np.ndarray, xs: np.ndarray, ys: np.ndarray, rng: np.random.Generator,
+               max_iter: int, max_evals: int | None, m: int = POLISH_INDUCING) -> np.ndarray:
+    """Polish theta on all points with the VFE bound over m k-means++ inducing inputs."""
+    zs = inducing_for(theta, xs, m, rng)
+    return polish(theta, zs, xs, ys, "vfe", rng, max_iter, max_evals)
+
+
 class SparseGP(GPBase):
     """Inducing-point GP for N above a few thousand; same interface as ExactGP.
 
-    fit(): restarts screened on the exact likelihood of 128 random points; M inducing inputs
-    by k-means++ in that kernel's metric (or given); with hyper="sparse" (default) the
-    hyperparameters are then polished on all N with the sparse objective itself (FITC
-    likelihood or VFE bound, analytic gradient, O(N M^2) per evaluation); then the sparse
-    posterior on all points.
+    fit(): restarts screened on the exact likelihood of 128 random points, polished on all
+    N (hyper="vfe", default: the VFE bound with 64 k-means++ inducing inputs, as ExactGP;
+    hyper="sparse": this model's own objective, FITC likelihood or VFE bound with its own M
+    inducing inputs; hyper="screen": no polish); then M inducing inputs by k-means++ in the
+    kernel's metric (or given) and the sparse posterior on all points.
     """
 
     TYPE = "sparse"
@@ -184,21 +197,22 @@ class SparseGP(GPBase):
         self._b_matrix: np.ndarray | None = None
 
     def fit(self, x: Any, y: Any, restarts: int = 3, rng: np.random.Generator | None = None,
-            max_iter: int = 200, polish_evals: int | None = 40, theta: Any = None,
-            hyper: str = "sparse", inducing_inputs: Any = None) -> "SparseGP":
+            max_iter: int = 200, hyper: str = "vfe", polish_evals: int | None = None,
+            theta: Any = None, inducing_inputs: Any = None) -> "SparseGP":
         """Fit on X (N, D), y (N,).
 
-        polish_evals caps the evaluations of the sparse polish (None: to convergence);
-        hyper="screen" skips that polish. theta (log space) fixes the hyperparameters and
-        skips both stages. inducing_inputs (M, D, raw units) fixes Z; with M >= N and no Z
-        given, Z = X."""
-        if hyper not in ("sparse", "screen"):
-            raise ValueError(f"hyper must be 'sparse' or 'screen', got {hyper!r}")
+        polish_evals caps the evaluations of the polish (None: to convergence). theta (log
+        space) fixes the hyperparameters and skips the search. inducing_inputs (M, D, raw
+        units) fixes Z; with M >= N and no Z given, Z = X."""
+        if hyper not in ("vfe", "sparse", "screen"):
+            raise ValueError(f"hyper must be 'vfe', 'sparse' or 'screen', got {hyper!r}")
         x, y, xs, ys, rng = self._start_fit(x, y, rng)
         if theta is not None:
             self.theta = self._check_theta(theta, x.shape[1])
         else:
             self.theta = self._screen(xs, ys, restarts, rng, max_iter)
+            if hyper == "vfe" and x.shape[0] > gk.SCREEN_POINTS:
+                self.theta = vfe_polish(self.theta, xs, ys, rng, max_iter, polish_evals)
         if inducing_inputs is not None:
             z_raw = np.array(inducing_inputs, dtype=float).reshape(-1, x.shape[1])
         elif self.n_inducing >= x.shape[0]:

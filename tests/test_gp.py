@@ -163,13 +163,16 @@ def test_sparse_with_all_points_equals_exact(method):
 
 
 @pytest.mark.parametrize("method", ["fitc", "vfe"])
-@pytest.mark.parametrize("ard", [True, False])
-def test_sparse_gradient_matches_finite_differences(method, ard):
+@pytest.mark.parametrize("theta", [THETA, np.log([0.4, 0.02, 1.7]), np.log([3e-3, 3e-3, 3e-3, 0.01, 1.2])],
+                         ids=["ard", "isotropic", "long-scales"])
+def test_sparse_gradient_matches_finite_differences(method, theta):
+    """Including long length scales, where Kuu is ill-conditioned (cond ~1e9; NARX data of
+    a near-linear system lands there), which an explicit-inverse gradient gets wrong."""
     x, y, _ = known_data(120)
-    theta = THETA if ard else np.log([0.4, 0.02, 1.7])
-    sp = SparseGP(n_inducing=15, method=method, ard=ard).fit(x, y, theta=theta)
+    sp = SparseGP(n_inducing=15, method=method, ard=theta.size == 5).fit(x, y, theta=theta)
     _, g = sp.log_marginal_likelihood(theta)
-    np.testing.assert_allclose(g, fd_grad(sp.log_marginal_likelihood, theta), rtol=1e-5, atol=1e-5)
+    fd = fd_grad(sp.log_marginal_likelihood, theta)
+    np.testing.assert_allclose(g, fd, rtol=0, atol=1e-6 * np.max(np.abs(fd)) + 1e-5)
 
 
 def test_vfe_bound_is_below_exact_likelihood():
@@ -183,14 +186,15 @@ def test_vfe_bound_is_below_exact_likelihood():
 def test_sparse_fit_on_many_points_tracks_the_function(method):
     x, y, _ = known_data(4000, noise=0.05)
     xt, _, ft = known_data(300, seed=9)
-    sp = SparseGP(n_inducing=100, method=method).fit(x, y, hyper="screen")
-    rmse = float(np.sqrt(np.mean((sp.predict(xt) - ft) ** 2)))
-    assert rmse < 0.03
-    _, var = sp.predict(xt, return_var=True)
+    gp = SparseGP(n_inducing=100, method=method).fit(x, y)            # default: VFE polish
+    assert np.sqrt(np.mean((gp.predict(xt) - ft) ** 2)) < 0.03        # below the 0.05 noise
+    _, var = gp.predict(xt, return_var=True)
     assert np.all(var > 0.5 * 0.05 ** 2)         # never below the noise it learnt
-    refined = SparseGP(n_inducing=100, method=method).fit(x, y)
-    assert np.array_equal(refined.inputs, sp.inputs)           # same search, same Z
-    assert refined.log_marginal_likelihood(refined.theta)[0] >= sp.log_marginal_likelihood(sp.theta)[0] - 1e-6
+    # polishing with the model's own objective can only raise it above the screened start
+    screened = SparseGP(n_inducing=100, method=method).fit(x, y, hyper="screen")
+    own = SparseGP(n_inducing=100, method=method).fit(x, y, hyper="sparse", polish_evals=20)
+    assert np.array_equal(own.inputs, screened.inputs)         # same screening, same Z
+    assert own.log_marginal_likelihood(own.theta)[0] > screened.log_marginal_likelihood(screened.theta)[0]
 
 
 def test_kmeanspp_covers_the_clusters():
