@@ -30,7 +30,8 @@ class ExactGP(GPBase):
     screened on the exact likelihood of 128 random points, then the best start is polished
     on all N points, by default with the VFE bound (64 k-means++ inducing inputs,
     O(N 64^2) per evaluation; it approaches the exact likelihood from below), or with
-    hyper="exact" on the exact likelihood itself. The posterior (alpha) is exact, on all N.
+    hyper="exact" on the exact likelihood itself (hyper="screen": no polish). The posterior
+    (alpha) is exact, on all N.
     """
 
     TYPE = "exact"
@@ -41,12 +42,12 @@ class ExactGP(GPBase):
         """Fit on X (N, D), y (N,).
 
         restarts: L-BFGS-B starts (the first from the data scales, the others random around
-        it); max_iter: iterations per run; hyper: "vfe" or "exact" polish (see the class);
+        it); max_iter: iterations per run; hyper: "vfe", "exact" or "screen" (see the class);
         polish_evals caps the polish's evaluations (None: to convergence). theta (log space)
         skips the search and is used as is. rng draws the restarts, the screening subset and
         the inducing inputs (default: a fixed seed, so fits repeat)."""
-        if hyper not in ("vfe", "exact"):
-            raise ValueError(f"hyper must be 'vfe' or 'exact', got {hyper!r}")
+        if hyper not in ("vfe", "exact", "screen"):
+            raise ValueError(f"hyper must be 'vfe', 'exact' or 'screen', got {hyper!r}")
         x, y, xs, ys, rng = self._start_fit(x, y, rng)
         if theta is not None:
             self.theta = self._check_theta(theta, x.shape[1])
@@ -55,7 +56,7 @@ class ExactGP(GPBase):
             if x.shape[0] > gk.SCREEN_POINTS and hyper == "exact":
                 self.theta, _ = gk.maximise(lambda t: gk.exact_lml(t, xs, ys), self.theta, 1, rng,
                                             max_iter, polish_evals)
-            elif x.shape[0] > gk.SCREEN_POINTS:
+            elif x.shape[0] > gk.SCREEN_POINTS and hyper == "vfe":
                 self.theta = sparse.vfe_polish(self.theta, xs, ys, rng, max_iter, polish_evals)
         self.inputs = x.copy()
         h = gk.unpack(self.theta, x.shape[1])

@@ -99,17 +99,21 @@ class _Terms:
         # beta = Sigma^-1 y = y/lam - Lambda^-1 V^T B^-1 V Lambda^-1 y
         t = linalg.solve_triangular(lb, self.c, trans="T", **tri)
         beta = (ys - self.v.T @ t) / lam
-        p = linalg.solve_triangular(lc, self.v, trans="T", **tri)              # Kuu^-1 Kuf
-        lbvl = linalg.solve_triangular(lb, self.vl, **tri)                     # LB^-1 V Lambda^-1
-        binv_vl = linalg.solve_triangular(lb, lbvl, trans="T", **tri)          # B^-1 V Lambda^-1
-        p_sinv = linalg.solve_triangular(lc, binv_vl, trans="T", **tri)        # P Sigma^-1
+        m = zs.shape[0]
+        # B = I + V Lambda^-1 V^T has eigenvalues >= 1, so its explicit inverse factor is safe
+        # (and a matrix product is ~2x faster than a triangular solve); Kuu's is not: Lc is
+        # only ever solved with, as Kuu is often nearly singular (long length scales).
+        lbinv = linalg.solve_triangular(lb, np.eye(m), **tri)
+        lbvl = lbinv @ self.vl                                                 # LB^-1 V Lambda^-1
+        binv_vl = lbinv.T @ lbvl                                               # B^-1 V Lambda^-1
+        p_both = linalg.solve_triangular(lc, np.hstack([self.v, binv_vl]), trans="T", **tri)
+        p, p_sinv = p_both[:, :n], p_both[:, n:]                               # Kuu^-1 Kuf, P Sigma^-1
         sinv_diag = 1.0 / lam - np.einsum("ij,ij->j", lbvl, lbvl)
         gamma = 0.5 * (beta * beta - sinv_diag)
         pb = p @ beta
         p_gamma = 0.5 * (np.outer(pb, beta) - p_sinv)                          # P Gamma
         # P Gamma P^T = 1/2 (P b)(P b)^T - 1/2 Lc^-T (I - B^-1) Lc^-1
-        m = zs.shape[0]
-        binv = linalg.cho_solve((lb, True), np.eye(m), check_finite=False)
+        binv = lbinv.T @ lbinv
         lcinv = linalg.solve_triangular(lc, np.eye(m), **tri)
         pgp = 0.5 * np.outer(pb, pb) - 0.5 * lcinv.T @ (np.eye(m) - binv) @ lcinv
         g_uf = 2.0 * p_gamma

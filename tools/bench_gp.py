@@ -73,6 +73,14 @@ def thrust_flight(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     return u, thrust + NOISE_N * rng.normal(size=n)
 
 
+def timed(fn):
+    """(result, wall s, CPU s of this process). Both libraries run single-threaded by
+    default, so CPU time is the work done, steady even when other jobs share the machine."""
+    w0, c0 = time.perf_counter(), time.process_time()
+    out = fn()
+    return out, time.perf_counter() - w0, time.process_time() - c0
+
+
 def rmse(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.sqrt(np.mean((a - b) ** 2)))
 
@@ -147,31 +155,30 @@ def run(args: argparse.Namespace) -> int:
                     "exact": [], "sparse": []}
 
     # Warm-up: first calls pay for lazy imports and BLAS start-up; keep that out of both timings.
-    ExactGP().fit(x_all[:64], t_all[:64], restarts=1)
+    ExactGP().fit(x_all[:200], t_all[:200], restarts=1)
     if not args.no_sklearn:
-        sklearn_model(x_all[:64], t_all[:64], seed=0)
+        sklearn_model(x_all[:200], t_all[:200], seed=0)
 
     rows = []
     ours_latency_model = None
     skl_latency_model = None
     for n in args.sizes:
         x, t = x_all[:n], t_all[:n]
-        t_fit = time.perf_counter()
-        gp = ExactGP().fit(x, t)
-        ours_s = time.perf_counter() - t_fit
+        gp, ours_s, ours_cpu = timed(lambda: ExactGP().fit(x, t))
         ours_rmse = rmse(gp.predict(x_va), t_va)
         ours_free = rmse(free_run(gp.predict_mean_one, u_va[:n_free], y_va[:n_free]), y_va[:n_free])
-        rec = {"n": n, "ours_fit_s": ours_s, "ours_rmse_n": ours_rmse, "ours_free_run_rmse_n": ours_free}
+        rec = {"n": n, "ours_fit_s": ours_s, "ours_fit_cpu_s": ours_cpu, "ours_rmse_n": ours_rmse,
+               "ours_free_run_rmse_n": ours_free}
         ours_latency_model = gp
         if not args.no_sklearn:
-            t_fit = time.perf_counter()
-            skl = sklearn_model(x, t, seed=0)
-            skl_s = time.perf_counter() - t_fit
+            skl, skl_s, skl_cpu = timed(lambda: sklearn_model(x, t, seed=0))
             skl_rmse = rmse(skl.predict(x_va), t_va)
             skl_free = rmse(free_run(lambda v: float(skl.predict(v[None, :])[0]), u_va[:n_free],
                                      y_va[:n_free]), y_va[:n_free])
-            rec.update(sklearn_fit_s=skl_s, sklearn_rmse_n=skl_rmse, sklearn_free_run_rmse_n=skl_free,
-                       fit_speedup=skl_s / ours_s, rmse_ratio=ours_rmse / skl_rmse)
+            rec.update(sklearn_fit_s=skl_s, sklearn_fit_cpu_s=skl_cpu, sklearn_rmse_n=skl_rmse,
+                       sklearn_free_run_rmse_n=skl_free, fit_speedup=skl_s / ours_s,
+                       fit_speedup_cpu=skl_cpu / ours_cpu, rmse_ratio=ours_rmse / skl_rmse,
+                       free_run_rmse_ratio=ours_free / skl_free)
             skl_latency_model = skl
         print(f"  N={n}: ours {ours_s:.2f} s" + (f", sklearn {rec['sklearn_fit_s']:.2f} s"
                                                  if "sklearn_fit_s" in rec else ""), file=sys.stderr)
@@ -180,10 +187,8 @@ def run(args: argparse.Namespace) -> int:
 
     for n in args.sparse_sizes:
         x, t = x_all[:n], t_all[:n]
-        t_fit = time.perf_counter()
-        sp = SparseGP(n_inducing=args.inducing, method="fitc").fit(x, t)
-        sp_s = time.perf_counter() - t_fit
-        rec = {"n": n, "m": args.inducing, "method": "fitc", "fit_s": sp_s,
+        sp, sp_s, sp_cpu = timed(lambda: SparseGP(n_inducing=args.inducing, method="fitc").fit(x, t))
+        rec = {"n": n, "m": args.inducing, "method": "fitc", "fit_s": sp_s, "fit_cpu_s": sp_cpu,
                "rmse_n": rmse(sp.predict(x_va), t_va),
                "free_run_rmse_n": rmse(free_run(sp.predict_mean_one, u_va[:n_free], y_va[:n_free]),
                                        y_va[:n_free])}
@@ -210,6 +215,7 @@ def run(args: argparse.Namespace) -> int:
     with_skl = [r for r in rows if "fit_speedup" in r]
     if with_skl:
         checks["fit_speedup_min"] = min(r["fit_speedup"] for r in with_skl)
+        checks["fit_speedup_cpu_min"] = min(r["fit_speedup_cpu"] for r in with_skl)
         checks["rmse_ratio_max"] = max(r["rmse_ratio"] for r in with_skl)
         checks["fit_speedup_ok"] = checks["fit_speedup_min"] >= FIT_SPEEDUP_FLOOR
         checks["rmse_ok"] = checks["rmse_ratio_max"] <= 1.0 + RMSE_TOLERANCE
@@ -226,16 +232,19 @@ def run(args: argparse.Namespace) -> int:
     # -- table ---------------------------------------------------------------------
     print("GP benchmark: NARX thrust model of the physics vehicle "
           f"(x = [T(t-1), T(t-2), u(t-1), u(t-2)], noise {NOISE_N} N, {len(t_va)} validation samples)")
-    print(f"{'N':>6} {'ours fit s':>10} {'sklearn s':>10} {'speedup':>8} {'ours RMSE N':>12} "
-          f"{'skl RMSE N':>11} {'ratio':>6} {'ours free N':>12} {'skl free N':>11}")
+    print(f"{'N':>6} {'ours s':>8} {'skl s':>8} {'speedup':>8} {'ours cpu':>9} {'skl cpu':>8} "
+          f"{'x cpu':>6} {'ours RMSE':>10} {'skl RMSE':>9} {'ratio':>6} {'ours free':>10} {'skl free':>9}")
     for r in rows:
         f = lambda k, fmt: format(r[k], fmt) if k in r else "-"
-        print(f"{r['n']:>6} {r['ours_fit_s']:>10.3f} {f('sklearn_fit_s', '.3f'):>10} "
-              f"{f('fit_speedup', '.1f'):>8} {r['ours_rmse_n']:>12.4f} {f('sklearn_rmse_n', '.4f'):>11} "
-              f"{f('rmse_ratio', '.3f'):>6} {r['ours_free_run_rmse_n']:>12.4f} "
-              f"{f('sklearn_free_run_rmse_n', '.4f'):>11}")
+        print(f"{r['n']:>6} {r['ours_fit_s']:>8.3f} {f('sklearn_fit_s', '.2f'):>8} {f('fit_speedup', '.1f'):>8} "
+              f"{r['ours_fit_cpu_s']:>9.3f} {f('sklearn_fit_cpu_s', '.2f'):>8} {f('fit_speedup_cpu', '.1f'):>6} "
+              f"{r['ours_rmse_n']:>10.4f} {f('sklearn_rmse_n', '.4f'):>9} {f('rmse_ratio', '.3f'):>6} "
+              f"{r['ours_free_run_rmse_n']:>10.4f} {f('sklearn_free_run_rmse_n', '.4f'):>9}")
+    print("(s: wall-clock fit time; cpu: this process's CPU time; RMSE: one-step on the validation "
+          "flight, N; free: free-run RMSE over its first 1000 samples, N)")
     for r in result["sparse"]:
-        print(f"{r['n']:>6} sparse FITC M={r['m']}: fit {r['fit_s']:.2f} s, RMSE {r['rmse_n']:.4f} N, "
+        print(f"{r['n']:>6} sparse FITC M={r['m']}: fit {r['fit_s']:.2f} s ({r['fit_cpu_s']:.2f} s cpu), "
+              f"RMSE {r['rmse_n']:.4f} N, "
               f"free-run {r['free_run_rmse_n']:.4f} N")
     print("one-point predict: " + ", ".join(
         f"{k} {v:.2f}" if isinstance(v, float) else f"{k} {v}" for k, v in lat.items()))
