@@ -38,13 +38,14 @@ class ExactGP(GPBase):
 
     def fit(self, x: Any, y: Any, restarts: int = 3, rng: np.random.Generator | None = None,
             max_iter: int = 200, hyper: str = "vfe", polish_evals: int | None = None,
-            theta: Any = None) -> "ExactGP":
+            hyper_subset: int | None = None, theta: Any = None) -> "ExactGP":
         """Fit on X (N, D), y (N,).
 
         restarts: L-BFGS-B starts (the first from the data scales, the others random around
         it); max_iter: iterations per run; hyper: "vfe", "exact" or "screen" (see the class);
-        polish_evals caps the polish's evaluations (None: to convergence). theta (log space)
-        skips the search and is used as is. rng draws the restarts, the screening subset and
+        polish_evals caps the polish's evaluations (None: to convergence); hyper_subset
+        polishes on a random subset of that many points instead of all N (the posterior
+        still uses all N). theta (log space) skips the search and is used as is. rng draws the restarts, the screening subset and
         the inducing inputs (default: a fixed seed, so fits repeat)."""
         if hyper not in ("vfe", "exact", "screen"):
             raise ValueError(f"hyper must be 'vfe', 'exact' or 'screen', got {hyper!r}")
@@ -53,11 +54,15 @@ class ExactGP(GPBase):
             self.theta = self._check_theta(theta, x.shape[1])
         else:
             self.theta = self._screen(xs, ys, restarts, rng, max_iter)
-            if x.shape[0] > gk.SCREEN_POINTS and hyper == "exact":
-                self.theta, _ = gk.maximise(lambda t: gk.exact_lml(t, xs, ys), self.theta, 1, rng,
+            xh, yh = xs, ys
+            if hyper_subset is not None and x.shape[0] > hyper_subset:
+                idx = np.sort(rng.choice(x.shape[0], hyper_subset, replace=False))
+                xh, yh = xs[idx], ys[idx]
+            if xh.shape[0] > gk.SCREEN_POINTS and hyper == "exact":
+                self.theta, _ = gk.maximise(lambda t: gk.exact_lml(t, xh, yh), self.theta, 1, rng,
                                             max_iter, polish_evals)
-            elif x.shape[0] > gk.SCREEN_POINTS and hyper == "vfe":
-                self.theta = sparse.vfe_polish(self.theta, xs, ys, rng, max_iter, polish_evals)
+            elif xh.shape[0] > gk.SCREEN_POINTS and hyper == "vfe":
+                self.theta = sparse.vfe_polish(self.theta, xh, yh, rng, max_iter, polish_evals)
         self.inputs = x.copy()
         h = gk.unpack(self.theta, x.shape[1])
         chol = self._factor(xs, h)

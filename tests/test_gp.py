@@ -89,6 +89,10 @@ def test_vfe_polish_reaches_the_exact_optimum():
     l_full, _ = full.log_marginal_likelihood(full.theta)
     assert l_fast == pytest.approx(l_full, abs=1.0)
     assert l_full > full.log_marginal_likelihood(gk.initial_theta(x, 3))[0] + 50.0
+    # polishing on a subset: a cheaper, looser estimate; the posterior still uses all points
+    sub = ExactGP().fit(x, y, hyper_subset=200)
+    assert sub.inputs.shape[0] == 400
+    assert full.log_marginal_likelihood(sub.theta)[0] > l_full - 20.0
 
 
 def test_fast_path_and_gradient_match_batch_predict():
