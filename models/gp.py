@@ -14,8 +14,8 @@ import numpy as np
 from scipy import linalg
 
 from models import gp_kernel as gk
-from models.gp_base import GPBase, check_training_data
 from models import gp_sparse as sparse
+from models.gp_base import GPBase, check_training_data
 from models.gp_sparse import SparseGP
 from models.schema import Fields, SchemaError
 
@@ -29,9 +29,10 @@ class ExactGP(GPBase):
     log space) in two stages, because one exact evaluation costs O(N^3): the restarts are
     screened on the exact likelihood of 128 random points, then the best start is polished
     on all N points, by default with the VFE bound (64 k-means++ inducing inputs,
-    O(N 64^2) per evaluation; it approaches the exact likelihood from below), or with
-    hyper="exact" on the exact likelihood itself (hyper="screen": no polish). The posterior
-    (alpha) is exact, on all N.
+    O(N 64^2) per evaluation; it approaches the exact likelihood from below) where that
+    bound is tight (models.gp_sparse.VFE_TIGHT), else with the exact likelihood, which
+    hyper="exact" always uses (hyper="screen": no polish). `polished_with` records the
+    choice. The posterior (alpha) is exact, on all N.
     """
 
     TYPE = "exact"
@@ -45,8 +46,9 @@ class ExactGP(GPBase):
         it); max_iter: iterations per run; hyper: "vfe", "exact" or "screen" (see the class);
         polish_evals caps the polish's evaluations (None: to convergence); hyper_subset
         polishes on a random subset of that many points instead of all N (the posterior
-        still uses all N). theta (log space) skips the search and is used as is. rng draws the restarts, the screening subset and
-        the inducing inputs (default: a fixed seed, so fits repeat)."""
+        still uses all N). theta (log space) skips the search and is used as is. rng draws
+        the restarts, the subsets and the inducing inputs (default: a fixed seed, so fits
+        repeat)."""
         if hyper not in ("vfe", "exact", "screen"):
             raise ValueError(f"hyper must be 'vfe', 'exact' or 'screen', got {hyper!r}")
         x, y, xs, ys, rng = self._start_fit(x, y, rng)
@@ -58,11 +60,17 @@ class ExactGP(GPBase):
             if hyper_subset is not None and x.shape[0] > hyper_subset:
                 idx = np.sort(rng.choice(x.shape[0], hyper_subset, replace=False))
                 xh, yh = xs[idx], ys[idx]
+            self.polished_with = "screen"
+            if xh.shape[0] > gk.SCREEN_POINTS and hyper == "vfe":
+                polished = sparse.vfe_polish(self.theta, xh, yh, rng, max_iter, polish_evals)
+                if polished is None:
+                    hyper = "exact"           # VFE bound too loose for this data
+                else:
+                    self.theta, self.polished_with = polished, "vfe"
             if xh.shape[0] > gk.SCREEN_POINTS and hyper == "exact":
                 self.theta, _ = gk.maximise(lambda t: gk.exact_lml(t, xh, yh), self.theta, 1, rng,
                                             max_iter, polish_evals)
-            elif xh.shape[0] > gk.SCREEN_POINTS and hyper == "vfe":
-                self.theta = sparse.vfe_polish(self.theta, xh, yh, rng, max_iter, polish_evals)
+                self.polished_with = "exact"
         self.inputs = x.copy()
         h = gk.unpack(self.theta, x.shape[1])
         chol = self._factor(xs, h)

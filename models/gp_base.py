@@ -31,6 +31,7 @@ class GPBase:
         self.inputs: np.ndarray | None = None    # (N or M, D) raw units
         self.alpha: np.ndarray | None = None     # (N or M,) standardised units
         self._train: tuple[np.ndarray, np.ndarray] | None = None   # standardised (X, y) of the fit
+        self.polished_with: str | None = None    # the objective that polished theta in fit()
 
     # -- state ------------------------------------------------------------------
     @property

@@ -169,23 +169,42 @@ def polish(theta: np.ndarray, zs: np.ndarray, xs: np.ndarray, ys: np.ndarray, me
 # default of both GPs): on the benchmark's NARX data 64 reach the exact likelihood's optimum
 # to within a nat, at O(N 64^2) per evaluation.
 POLISH_INDUCING = 64
+# The VFE bound is used only where it is tight: the prior variance the inducing inputs miss,
+# mean(Kff - Qff), at most this fraction of the noise variance v0. (A loose bound prefers
+# "everything is noise": on a wiggly 5-input function with 64 inducing inputs the ratio is
+# ~400 and the bound's optimum is the trivial one; on near-linear NARX data it is ~1e-8.)
+VFE_TIGHT = 0.1
+
+
+def vfe_gap(theta: np.ndarray, zs: np.ndarray, xs: np.ndarray) -> float:
+    """mean(Kff_ii - Qff_ii) / v0: how much of the prior the inducing inputs zs miss."""
+    h = gk.unpack(theta, xs.shape[1])
+    lc = gk.cholesky_jitter(gk.se(zs, zs, h.w, h.v1))
+    v = linalg.solve_triangular(lc, gk.se(zs, xs, h.w, h.v1), lower=True, check_finite=False)
+    return float(np.mean(h.v1 - np.einsum("ij,ij->j", v, v))) / h.v0
 
 
 def vfe_polish(theta: np.ndarray, xs: np.ndarray, ys: np.ndarray, rng: np.random.Generator,
-               max_iter: int, max_evals: int | None, m: int = POLISH_INDUCING) -> np.ndarray:
-    """Polish theta on all points with the VFE bound over m k-means++ inducing inputs."""
+               max_iter: int, max_evals: int | None, m: int = POLISH_INDUCING) -> np.ndarray | None:
+    """Polish theta on all points with the VFE bound over m k-means++ inducing inputs, or
+    None where the bound is not tight (VFE_TIGHT) at the start or at the result: then the
+    caller polishes with a likelihood that is exact (or its own sparse one)."""
     zs = inducing_for(theta, xs, m, rng)
-    return polish(theta, zs, xs, ys, "vfe", rng, max_iter, max_evals)
+    if vfe_gap(theta, zs, xs) > VFE_TIGHT:
+        return None
+    theta = polish(theta, zs, xs, ys, "vfe", rng, max_iter, max_evals)
+    return theta if vfe_gap(theta, zs, xs) <= VFE_TIGHT else None
 
 
 class SparseGP(GPBase):
     """Inducing-point GP for N above a few thousand; same interface as ExactGP.
 
     fit(): restarts screened on the exact likelihood of 128 random points, polished on all
-    N (hyper="vfe", default: the VFE bound with 64 k-means++ inducing inputs, as ExactGP;
-    hyper="sparse": this model's own objective, FITC likelihood or VFE bound with its own M
-    inducing inputs; hyper="screen": no polish); then M inducing inputs by k-means++ in the
-    kernel's metric (or given) and the sparse posterior on all points.
+    N (hyper="vfe", default: the VFE bound with 64 k-means++ inducing inputs, as ExactGP,
+    where that bound is tight, else as "sparse"; hyper="sparse": this model's own
+    objective, FITC likelihood or VFE bound with its own M inducing inputs; hyper="screen":
+    no polish); then M inducing inputs by k-means++ in the kernel's metric (or given) and
+    the sparse posterior on all points. `polished_with` says which objective was used.
     """
 
     TYPE = "sparse"
@@ -215,8 +234,13 @@ class SparseGP(GPBase):
             self.theta = self._check_theta(theta, x.shape[1])
         else:
             self.theta = self._screen(xs, ys, restarts, rng, max_iter)
+            self.polished_with = "screen"
             if hyper == "vfe" and x.shape[0] > gk.SCREEN_POINTS:
-                self.theta = vfe_polish(self.theta, xs, ys, rng, max_iter, polish_evals)
+                polished = vfe_polish(self.theta, xs, ys, rng, max_iter, polish_evals)
+                if polished is None:
+                    hyper = "sparse"          # bound too loose here: the model's own objective
+                else:
+                    self.theta, self.polished_with = polished, "vfe"
         if inducing_inputs is not None:
             z_raw = np.array(inducing_inputs, dtype=float).reshape(-1, x.shape[1])
         elif self.n_inducing >= x.shape[0]:
@@ -227,6 +251,7 @@ class SparseGP(GPBase):
         zs = self.scaler.x(z_raw)          # what _build_cache derives: one source of truth
         if theta is None and hyper == "sparse":
             self.theta = polish(self.theta, zs, xs, ys, self.method, rng, max_iter, polish_evals)
+            self.polished_with = self.method
         terms = _Terms(self.theta, zs, xs, ys, self.method)
         self.alpha = terms.alpha_u()
         self._b_matrix = terms.b

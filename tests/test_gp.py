@@ -95,6 +95,21 @@ def test_vfe_polish_reaches_the_exact_optimum():
     assert full.log_marginal_likelihood(sub.theta)[0] > l_full - 20.0
 
 
+def test_default_search_falls_back_to_exact_where_vfe_is_loose():
+    """A wiggly 5-input function: 64 inducing inputs miss most of the prior, the VFE bound
+    would call everything noise; the search notices and polishes with the exact likelihood."""
+    rng = np.random.default_rng(0)
+    f = lambda x: np.sin(2 * x[:, 0]) * np.cos(1.5 * x[:, 1]) + 0.5 * np.tanh(3 * x[:, 2]) + 0.3 * x[:, 3] ** 2
+    x = rng.uniform(-2, 2, (400, 5))
+    y = f(x) + 0.05 * rng.normal(size=400)
+    gp = ExactGP().fit(x, y)
+    assert gp.polished_with == "exact"
+    xt = rng.uniform(-2, 2, (500, 5))
+    assert np.sqrt(np.mean((gp.predict(xt) - f(xt)) ** 2)) < 0.15     # function range ~ +-1.8
+    near_linear = ExactGP().fit(*known_data(300)[:2])
+    assert near_linear.polished_with in ("vfe", "exact")
+
+
 def test_fast_path_and_gradient_match_batch_predict():
     x, y, _ = known_data(120)
     gp = ExactGP().fit(x, y, theta=THETA)

@@ -168,7 +168,7 @@ def run(args: argparse.Namespace) -> int:
         ours_rmse = rmse(gp.predict(x_va), t_va)
         ours_free = rmse(free_run(gp.predict_mean_one, u_va[:n_free], y_va[:n_free]), y_va[:n_free])
         rec = {"n": n, "ours_fit_s": ours_s, "ours_fit_cpu_s": ours_cpu, "ours_rmse_n": ours_rmse,
-               "ours_free_run_rmse_n": ours_free}
+               "ours_free_run_rmse_n": ours_free, "ours_polished_with": gp.polished_with}
         ours_latency_model = gp
         if not args.no_sklearn:
             skl, skl_s, skl_cpu = timed(lambda: sklearn_model(x, t, seed=0))
@@ -189,6 +189,7 @@ def run(args: argparse.Namespace) -> int:
         x, t = x_all[:n], t_all[:n]
         sp, sp_s, sp_cpu = timed(lambda: SparseGP(n_inducing=args.inducing, method="fitc").fit(x, t))
         rec = {"n": n, "m": args.inducing, "method": "fitc", "fit_s": sp_s, "fit_cpu_s": sp_cpu,
+               "polished_with": sp.polished_with,
                "rmse_n": rmse(sp.predict(x_va), t_va),
                "free_run_rmse_n": rmse(free_run(sp.predict_mean_one, u_va[:n_free], y_va[:n_free]),
                                        y_va[:n_free])}
