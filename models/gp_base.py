@@ -70,6 +70,37 @@ class GPBase:
         self._alpha_y = self.alpha * sc.y_scale
         self._ym = sc.y_mean
         self._var_cache = None
+        # The instance's own closure over the cached arrays: no attribute look-ups per call
+        # (~1.5 us of a ~9 us call at N = 2000). It shadows the method below, which documents it.
+        self.predict_mean_one = self._fast_mean()
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state.pop("predict_mean_one", None)        # a closure: rebuilt on unpickling
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        if "_c" in state:
+            self.predict_mean_one = self._fast_mean()
+
+    def _fast_mean(self):
+        c, muc, zc, b, ay, ym = self._c, self._muc, self._zc, self._b, self._alpha_y, self._ym
+        exp, mexp, direct = np.exp, math.exp, self._mean_one_direct
+
+        def predict_mean_one(x: np.ndarray) -> float:
+            z = x * c
+            z -= muc
+            s = z @ z
+            if s > 1400.0:      # exp(b + Z z) could overflow far from the data: exact form
+                return direct(z)
+            e = zc @ z
+            e += b
+            exp(e, out=e)
+            return ym + mexp(-0.5 * s) * (e @ ay)
+
+        predict_mean_one.__doc__ = GPBase.predict_mean_one.__doc__
+        return predict_mean_one
 
     # -- fitting helpers ----------------------------------------------------------
     def _start_fit(self, x: Any, y: Any, rng: np.random.Generator | None):
@@ -117,16 +148,10 @@ class GPBase:
     def predict_mean_one(self, x: np.ndarray) -> float:
         """Posterior mean at one input (1-D float array of length D), for the emulator loop.
 
-        No validation: the caller passes a float64 array of the right length."""
-        z = x * self._c
-        z -= self._muc
-        s = float(z @ z)
-        if s > 1400.0:      # exp(b + Z z) could overflow far from the data: exact form
-            return self._mean_one_direct(z)
-        e = self._zc @ z
-        e += self._b
-        np.exp(e, out=e)
-        return self._ym + math.exp(-0.5 * s) * float(e @ self._alpha_y)
+        No validation: the caller passes a float64 array of the right length. (After fit or
+        load this is served by a closure over the cached arrays, see _build_cache.)"""
+        self._require_fitted()
+        return self._fast_mean()(x)
 
     def _mean_one_direct(self, z: np.ndarray) -> float:
         d = self._zc - z

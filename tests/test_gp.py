@@ -4,6 +4,7 @@ M = N, fitting a known function, fast path, YAML round trip, strict loading."""
 from __future__ import annotations
 
 import math
+import pickle
 
 import numpy as np
 import pytest
@@ -142,6 +143,9 @@ def test_yaml_round_trip_predicts_bit_identically(make):
     assert np.array_equal(m0, m1) and np.array_equal(v0, v1)
     assert all(gp.predict_mean_one(p) == loaded.predict_mean_one(p) for p in xt)
     assert loaded.to_dict() == gp.to_dict()
+    unpickled = pickle.loads(pickle.dumps(gp))       # the fast path's closure is rebuilt
+    assert np.array_equal(unpickled.predict(xt), m0)
+    assert all(gp.predict_mean_one(p) == unpickled.predict_mean_one(p) for p in xt)
 
 
 def test_from_dict_errors_name_the_key():
