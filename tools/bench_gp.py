@@ -95,14 +95,15 @@ def free_run(predict_one, u: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 
 def latency_us(fn, x: np.ndarray, calls: int) -> float:
-    """Median over 5 batches of the mean time per call."""
+    """Best of 7 batches of the mean time per call (as timeit advises: the other batches
+    measure whatever else the machine was doing)."""
     times = []
-    for _ in range(5):
+    for _ in range(7):
         t0 = time.perf_counter()
         for _ in range(calls):
             fn(x)
         times.append((time.perf_counter() - t0) / calls * 1e6)
-    return float(np.median(times))
+    return float(np.min(times))
 
 
 def sklearn_model(x: np.ndarray, y: np.ndarray, seed: int):
