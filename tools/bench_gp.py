@@ -171,6 +171,7 @@ def run(args: argparse.Namespace) -> int:
         rec = {"n": n, "ours_fit_s": ours_s, "ours_fit_cpu_s": ours_cpu, "ours_rmse_n": ours_rmse,
                "ours_free_run_rmse_n": ours_free, "ours_polished_with": gp.polished_with}
         ours_latency_model = gp
+        rec["ours_predict_one_us"] = latency_us(gp.predict_mean_one, x_va[len(x_va) // 2].copy(), 20000)
         if not args.no_sklearn:
             skl, skl_s, skl_cpu = timed(lambda: sklearn_model(x, t, seed=0))
             skl_rmse = rmse(skl.predict(x_va), t_va)
@@ -225,10 +226,12 @@ def run(args: argparse.Namespace) -> int:
     if big:
         checks["sparse_20k_fit_s"] = big[0]["fit_s"]
         checks["sparse_20k_ok"] = big[0]["fit_s"] <= SPARSE_20K_FIT_S
-    fast = [v for k, v in lat.items() if k.endswith("_us") and k.startswith("ours")]
+    fast = [r["ours_predict_one_us"] for r in rows] + ([lat["ours_sparse_us"]] if "ours_sparse_us" in lat else [])
     if fast:
         checks["predict_one_us_max"] = max(fast)
         checks["predict_one_ok"] = max(fast) <= PREDICT_US_FLOOR
+    if "ours_sparse_us" in lat:
+        checks["predict_one_sparse_ok"] = lat["ours_sparse_us"] <= PREDICT_US_FLOOR
     result["checks"] = checks
 
     # -- table ---------------------------------------------------------------------
@@ -248,6 +251,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"{r['n']:>6} sparse FITC M={r['m']}: fit {r['fit_s']:.2f} s ({r['fit_cpu_s']:.2f} s cpu), "
               f"RMSE {r['rmse_n']:.4f} N, "
               f"free-run {r['free_run_rmse_n']:.4f} N")
+    print("one-point predict, ours (fast path) by exact N: " + ", ".join(
+        f"{r['n']}: {r['ours_predict_one_us']:.2f} us" for r in rows))
     print("one-point predict: " + ", ".join(
         f"{k} {v:.2f}" if isinstance(v, float) else f"{k} {v}" for k, v in lat.items()))
     print("floors: " + ", ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}"
