@@ -22,6 +22,11 @@ from models.schema import Fields, SchemaError
 __all__ = ["ExactGP", "SparseGP", "gp_from_dict", "check_training_data", "SchemaError"]
 
 
+# Where the VFE polish does not apply (its bound is loose), the automatic exact polish runs
+# on at most this many random points: ~40 evaluations of O(1000^3), a few seconds.
+EXACT_FALLBACK_POINTS = 1000
+
+
 class ExactGP(GPBase):
     """Exact GP regression: O(N^3) fit, O(N) mean per point.
 
@@ -30,8 +35,9 @@ class ExactGP(GPBase):
     screened on the exact likelihood of 128 random points, then the best start is polished
     on all N points, by default with the VFE bound (64 k-means++ inducing inputs,
     O(N 64^2) per evaluation; it approaches the exact likelihood from below) where that
-    bound is tight (models.gp_sparse.VFE_TIGHT), else with the exact likelihood, which
-    hyper="exact" always uses (hyper="screen": no polish). `polished_with` records the
+    bound is tight (models.gp_sparse.VFE_TIGHT), else with the exact likelihood (on at
+    most EXACT_FALLBACK_POINTS random points), which hyper="exact" always uses, on all
+    points or `hyper_subset` of them (hyper="screen": no polish). `polished_with` records the
     choice. The posterior (alpha) is exact, on all N.
     """
 
@@ -63,8 +69,11 @@ class ExactGP(GPBase):
             self.polished_with = "screen"
             if xh.shape[0] > gk.SCREEN_POINTS and hyper == "vfe":
                 polished = sparse.vfe_polish(self.theta, xh, yh, rng, max_iter, polish_evals)
-                if polished is None:
-                    hyper = "exact"           # VFE bound too loose for this data
+                if polished is None:          # VFE bound too loose for this data: exact,
+                    hyper = "exact"           # on at most EXACT_FALLBACK_POINTS (O(N^3) each)
+                    if xh.shape[0] > EXACT_FALLBACK_POINTS:
+                        idx = np.sort(rng.choice(xh.shape[0], EXACT_FALLBACK_POINTS, replace=False))
+                        xh, yh = xh[idx], yh[idx]
                 else:
                     self.theta, self.polished_with = polished, "vfe"
             if xh.shape[0] > gk.SCREEN_POINTS and hyper == "exact":

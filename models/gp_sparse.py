@@ -174,6 +174,9 @@ POLISH_INDUCING = 64
 # "everything is noise": on a wiggly 5-input function with 64 inducing inputs the ratio is
 # ~400 and the bound's optimum is the trivial one; on near-linear NARX data it is ~1e-8.)
 VFE_TIGHT = 0.1
+# Evaluation cap of the sparse model's own objective when it replaces a loose VFE polish
+# automatically (each is O(N M^2): ~0.4 s at N = 20000, M = 200).
+FALLBACK_EVALS = 40
 
 
 def vfe_gap(theta: np.ndarray, zs: np.ndarray, xs: np.ndarray) -> float:
@@ -237,8 +240,9 @@ class SparseGP(GPBase):
             self.polished_with = "screen"
             if hyper == "vfe" and x.shape[0] > gk.SCREEN_POINTS:
                 polished = vfe_polish(self.theta, xs, ys, rng, max_iter, polish_evals)
-                if polished is None:
-                    hyper = "sparse"          # bound too loose here: the model's own objective
+                if polished is None:          # bound too loose here: the model's own
+                    hyper = "sparse"          # objective, O(N M^2) per step, capped
+                    polish_evals = polish_evals or FALLBACK_EVALS
                 else:
                     self.theta, self.polished_with = polished, "vfe"
         if inducing_inputs is not None:
