@@ -14,6 +14,7 @@ import numpy as np
 from scipy import linalg
 
 from models import gp_kernel as gk
+from models import gp_sparse as sparse
 from models.gp_base import GPBase, check_training_data
 from models.gp_sparse import SparseGP
 from models.schema import Fields, SchemaError
@@ -21,33 +22,64 @@ from models.schema import Fields, SchemaError
 __all__ = ["ExactGP", "SparseGP", "gp_from_dict", "check_training_data", "SchemaError"]
 
 
-# Hyperparameter search on at most this many points by default: on the benchmark's NARX
-# thrust data, 256 points give the same validation RMSE as all 2000 (tools/bench_gp.py).
-DEFAULT_HYPER_SUBSET = 256
+# Where the VFE polish does not apply (its bound is loose), the automatic exact polish runs
+# on at most this many random points: ~40 evaluations of O(1000^3), a few seconds.
+EXACT_FALLBACK_POINTS = 1000
 
 
 class ExactGP(GPBase):
     """Exact GP regression: O(N^3) fit, O(N) mean per point.
 
-    fit() maximises the exact log marginal likelihood; with `hyper_subset` the search runs on
-    a random subset of that many points (the hyperparameters of a smooth map are well
-    determined by a few hundred samples), and the final posterior always uses every point.
+    Hyperparameters maximise the log marginal likelihood (analytic gradient, L-BFGS-B in
+    log space) in two stages, because one exact evaluation costs O(N^3): the restarts are
+    screened on the exact likelihood of 128 random points, then the best start is polished
+    on all N points, by default with the VFE bound (64 k-means++ inducing inputs,
+    O(N 64^2) per evaluation; it approaches the exact likelihood from below) where that
+    bound is tight (models.gp_sparse.VFE_TIGHT), else with the exact likelihood (on at
+    most EXACT_FALLBACK_POINTS random points), which hyper="exact" always uses, on all
+    points or `hyper_subset` of them (hyper="screen": no polish). `polished_with` records the
+    choice. The posterior (alpha) is exact, on all N.
     """
 
     TYPE = "exact"
 
     def fit(self, x: Any, y: Any, restarts: int = 3, rng: np.random.Generator | None = None,
-            max_iter: int = 200, hyper_subset: int | None = DEFAULT_HYPER_SUBSET,
-            theta: Any = None) -> "ExactGP":
+            max_iter: int = 200, hyper: str = "vfe", polish_evals: int | None = None,
+            hyper_subset: int | None = None, theta: Any = None) -> "ExactGP":
         """Fit on X (N, D), y (N,).
 
         restarts: L-BFGS-B starts (the first from the data scales, the others random around
-        it), screened on 128 points, the best polished on the hyperparameter subset.
-        hyper_subset: points the hyperparameter search uses (None: all N); the posterior
-        (alpha) always uses all N. theta (log space) skips the search and is used as is.
-        rng draws the restarts and subsets (default: a fixed seed, so fits repeat)."""
+        it); max_iter: iterations per run; hyper: "vfe", "exact" or "screen" (see the class);
+        polish_evals caps the polish's evaluations (None: to convergence); hyper_subset
+        polishes on a random subset of that many points instead of all N (the posterior
+        still uses all N). theta (log space) skips the search and is used as is. rng draws
+        the restarts, the subsets and the inducing inputs (default: a fixed seed, so fits
+        repeat)."""
+        if hyper not in ("vfe", "exact", "screen"):
+            raise ValueError(f"hyper must be 'vfe', 'exact' or 'screen', got {hyper!r}")
         x, y, xs, ys, rng = self._start_fit(x, y, rng)
-        self.theta = self._initial_hyper(xs, ys, theta, restarts, rng, max_iter, hyper_subset)
+        if theta is not None:
+            self.theta = self._check_theta(theta, x.shape[1])
+        else:
+            self.theta = self._screen(xs, ys, restarts, rng, max_iter)
+            xh, yh = xs, ys
+            if hyper_subset is not None and x.shape[0] > hyper_subset:
+                idx = np.sort(rng.choice(x.shape[0], hyper_subset, replace=False))
+                xh, yh = xs[idx], ys[idx]
+            self.polished_with = "screen"
+            if xh.shape[0] > gk.SCREEN_POINTS and hyper == "vfe":
+                polished = sparse.vfe_polish(self.theta, xh, yh, rng, max_iter, polish_evals)
+                if polished is None:          # VFE bound too loose for this data: exact,
+                    hyper = "exact"           # on at most EXACT_FALLBACK_POINTS (O(N^3) each)
+                    if xh.shape[0] > EXACT_FALLBACK_POINTS:
+                        idx = np.sort(rng.choice(xh.shape[0], EXACT_FALLBACK_POINTS, replace=False))
+                        xh, yh = xh[idx], yh[idx]
+                else:
+                    self.theta, self.polished_with = polished, "vfe"
+            if xh.shape[0] > gk.SCREEN_POINTS and hyper == "exact":
+                self.theta, _ = gk.maximise(lambda t: gk.exact_lml(t, xh, yh), self.theta, 1, rng,
+                                            max_iter, polish_evals)
+                self.polished_with = "exact"
         self.inputs = x.copy()
         h = gk.unpack(self.theta, x.shape[1])
         chol = self._factor(xs, h)

@@ -31,6 +31,7 @@ class GPBase:
         self.inputs: np.ndarray | None = None    # (N or M, D) raw units
         self.alpha: np.ndarray | None = None     # (N or M,) standardised units
         self._train: tuple[np.ndarray, np.ndarray] | None = None   # standardised (X, y) of the fit
+        self.polished_with: str | None = None    # the objective that polished theta in fit()
 
     # -- state ------------------------------------------------------------------
     @property
@@ -69,6 +70,37 @@ class GPBase:
         self._alpha_y = self.alpha * sc.y_scale
         self._ym = sc.y_mean
         self._var_cache = None
+        # The instance's own closure over the cached arrays: no attribute look-ups per call
+        # (~1.5 us of a ~9 us call at N = 2000). It shadows the method below, which documents it.
+        self.predict_mean_one = self._fast_mean()
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state.pop("predict_mean_one", None)        # a closure: rebuilt on unpickling
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        if "_c" in state:
+            self.predict_mean_one = self._fast_mean()
+
+    def _fast_mean(self):
+        c, muc, zc, b, ay, ym = self._c, self._muc, self._zc, self._b, self._alpha_y, self._ym
+        exp, mexp, direct = np.exp, math.exp, self._mean_one_direct
+
+        def predict_mean_one(x: np.ndarray) -> float:
+            z = x * c
+            z -= muc
+            s = z @ z
+            if s > 1400.0:      # exp(b + Z z) could overflow far from the data: exact form
+                return direct(z)
+            e = zc @ z
+            e += b
+            exp(e, out=e)
+            return ym + mexp(-0.5 * s) * (e @ ay)
+
+        predict_mean_one.__doc__ = GPBase.predict_mean_one.__doc__
+        return predict_mean_one
 
     # -- fitting helpers ----------------------------------------------------------
     def _start_fit(self, x: Any, y: Any, rng: np.random.Generator | None):
@@ -79,16 +111,16 @@ class GPBase:
         self._train = (xs, ys)
         return x, y, xs, ys, (rng if rng is not None else np.random.default_rng(0))
 
-    def _initial_hyper(self, xs: np.ndarray, ys: np.ndarray, theta: Any, restarts: int,
-                       rng: np.random.Generator, max_iter: int, subset: int | None) -> np.ndarray:
-        """`theta` as given (checked), else the exact-likelihood search (on `subset` points)."""
-        n_w = xs.shape[1] if self.ard else 1
-        if theta is None:
-            return gk.search_exact(xs, ys, n_w, restarts, rng, max_iter, subset)
+    def _check_theta(self, theta: Any, dim: int) -> np.ndarray:
+        n_w = dim if self.ard else 1
         theta = np.array(theta, dtype=float)
         if theta.shape != (n_w + 2,):
             raise ValueError(f"theta must have {n_w + 2} entries, got {theta.shape}")
         return theta
+
+    def _screen(self, xs: np.ndarray, ys: np.ndarray, restarts: int, rng: np.random.Generator,
+                max_iter: int) -> np.ndarray:
+        return gk.screen_restarts(xs, ys, xs.shape[1] if self.ard else 1, restarts, rng, max_iter)
 
     # -- prediction ---------------------------------------------------------------
     def _as_inputs(self, xs: Any) -> np.ndarray:
@@ -116,16 +148,10 @@ class GPBase:
     def predict_mean_one(self, x: np.ndarray) -> float:
         """Posterior mean at one input (1-D float array of length D), for the emulator loop.
 
-        No validation: the caller passes a float64 array of the right length."""
-        z = x * self._c
-        z -= self._muc
-        s = float(z @ z)
-        if s > 1400.0:      # exp(b + Z z) could overflow far from the data: exact form
-            return self._mean_one_direct(z)
-        e = self._zc @ z
-        e += self._b
-        np.exp(e, out=e)
-        return self._ym + math.exp(-0.5 * s) * float(e @ self._alpha_y)
+        No validation: the caller passes a float64 array of the right length. (After fit or
+        load this is served by a closure over the cached arrays, see _build_cache.)"""
+        self._require_fitted()
+        return self._fast_mean()(x)
 
     def _mean_one_direct(self, z: np.ndarray) -> float:
         d = self._zc - z

@@ -99,17 +99,21 @@ class _Terms:
         # beta = Sigma^-1 y = y/lam - Lambda^-1 V^T B^-1 V Lambda^-1 y
         t = linalg.solve_triangular(lb, self.c, trans="T", **tri)
         beta = (ys - self.v.T @ t) / lam
-        p = linalg.solve_triangular(lc, self.v, trans="T", **tri)              # Kuu^-1 Kuf
-        lbvl = linalg.solve_triangular(lb, self.vl, **tri)                     # LB^-1 V Lambda^-1
-        binv_vl = linalg.solve_triangular(lb, lbvl, trans="T", **tri)          # B^-1 V Lambda^-1
-        p_sinv = linalg.solve_triangular(lc, binv_vl, trans="T", **tri)        # P Sigma^-1
+        m = zs.shape[0]
+        # B = I + V Lambda^-1 V^T has eigenvalues >= 1, so its explicit inverse factor is safe
+        # (and a matrix product is ~2x faster than a triangular solve); Kuu's is not: Lc is
+        # only ever solved with, as Kuu is often nearly singular (long length scales).
+        lbinv = linalg.solve_triangular(lb, np.eye(m), **tri)
+        lbvl = lbinv @ self.vl                                                 # LB^-1 V Lambda^-1
+        binv_vl = lbinv.T @ lbvl                                               # B^-1 V Lambda^-1
+        p_both = linalg.solve_triangular(lc, np.hstack([self.v, binv_vl]), trans="T", **tri)
+        p, p_sinv = p_both[:, :n], p_both[:, n:]                               # Kuu^-1 Kuf, P Sigma^-1
         sinv_diag = 1.0 / lam - np.einsum("ij,ij->j", lbvl, lbvl)
         gamma = 0.5 * (beta * beta - sinv_diag)
         pb = p @ beta
         p_gamma = 0.5 * (np.outer(pb, beta) - p_sinv)                          # P Gamma
         # P Gamma P^T = 1/2 (P b)(P b)^T - 1/2 Lc^-T (I - B^-1) Lc^-1
-        m = zs.shape[0]
-        binv = linalg.cho_solve((lb, True), np.eye(m), check_finite=False)
+        binv = lbinv.T @ lbinv
         lcinv = linalg.solve_triangular(lc, np.eye(m), **tri)
         pgp = 0.5 * np.outer(pb, pb) - 0.5 * lcinv.T @ (np.eye(m) - binv) @ lcinv
         g_uf = 2.0 * p_gamma
@@ -138,13 +142,72 @@ class _Terms:
         return np.concatenate([g_w, [g_v0, g_v1]])
 
 
+def objective(theta: np.ndarray, zs: np.ndarray, xs: np.ndarray, ys: np.ndarray,
+              method: str) -> tuple[float, np.ndarray]:
+    """(F, dF/dtheta): FITC log marginal likelihood or VFE bound, standardised data."""
+    terms = _Terms(theta, zs, xs, ys, method)
+    return terms.value, terms.gradient(theta, zs, xs, ys, method)
+
+
+def inducing_for(theta: np.ndarray, xs: np.ndarray, m: int, rng: np.random.Generator) -> np.ndarray:
+    """m inducing inputs (standardised units): k-means++ in the metric of theta's kernel,
+    so they spread along the inputs the kernel is sensitive to; all of xs when m >= N."""
+    if m >= xs.shape[0]:
+        return xs.copy()
+    sw = np.sqrt(gk.unpack(theta, xs.shape[1]).w)
+    return kmeanspp(xs * sw, m, rng) / sw
+
+
+def polish(theta: np.ndarray, zs: np.ndarray, xs: np.ndarray, ys: np.ndarray, method: str,
+           rng: np.random.Generator, max_iter: int, max_evals: int | None) -> np.ndarray:
+    """One L-BFGS-B run of the sparse objective from theta, inducing inputs held fixed."""
+    theta, _ = gk.maximise(lambda t: objective(t, zs, xs, ys, method), theta, 1, rng, max_iter, max_evals)
+    return theta
+
+
+# Inducing inputs of the VFE bound that polishes hyperparameters on all N points (the
+# default of both GPs): on the benchmark's NARX data 64 reach the exact likelihood's optimum
+# to within a nat, at O(N 64^2) per evaluation.
+POLISH_INDUCING = 64
+# The VFE bound is used only where it is tight: the prior variance the inducing inputs miss,
+# mean(Kff - Qff), at most this fraction of the noise variance v0. (A loose bound prefers
+# "everything is noise": on a wiggly 5-input function with 64 inducing inputs the ratio is
+# ~400 and the bound's optimum is the trivial one; on near-linear NARX data it is ~1e-8.)
+VFE_TIGHT = 0.1
+# Evaluation cap of the sparse model's own objective when it replaces a loose VFE polish
+# automatically (each is O(N M^2): ~0.4 s at N = 20000, M = 200).
+FALLBACK_EVALS = 40
+
+
+def vfe_gap(theta: np.ndarray, zs: np.ndarray, xs: np.ndarray) -> float:
+    """mean(Kff_ii - Qff_ii) / v0: how much of the prior the inducing inputs zs miss."""
+    h = gk.unpack(theta, xs.shape[1])
+    lc = gk.cholesky_jitter(gk.se(zs, zs, h.w, h.v1))
+    v = linalg.solve_triangular(lc, gk.se(zs, xs, h.w, h.v1), lower=True, check_finite=False)
+    return float(np.mean(h.v1 - np.einsum("ij,ij->j", v, v))) / h.v0
+
+
+def vfe_polish(theta: np.ndarray, xs: np.ndarray, ys: np.ndarray, rng: np.random.Generator,
+               max_iter: int, max_evals: int | None, m: int = POLISH_INDUCING) -> np.ndarray | None:
+    """Polish theta on all points with the VFE bound over m k-means++ inducing inputs, or
+    None where the bound is not tight (VFE_TIGHT) at the start or at the result: then the
+    caller polishes with a likelihood that is exact (or its own sparse one)."""
+    zs = inducing_for(theta, xs, m, rng)
+    if vfe_gap(theta, zs, xs) > VFE_TIGHT:
+        return None
+    theta = polish(theta, zs, xs, ys, "vfe", rng, max_iter, max_evals)
+    return theta if vfe_gap(theta, zs, xs) <= VFE_TIGHT else None
+
+
 class SparseGP(GPBase):
     """Inducing-point GP for N above a few thousand; same interface as ExactGP.
 
-    fit(): hyperparameters by default from the exact likelihood on a random subset of
-    `hyper_subset` points (`hyper="subset"`), or by maximising the sparse objective itself
-    with its analytic gradient (`hyper="sparse"`, O(N M^2) per evaluation); inducing inputs
-    by k-means++ in the kernel's metric (or given); then the sparse posterior on all points.
+    fit(): restarts screened on the exact likelihood of 128 random points, polished on all
+    N (hyper="vfe", default: the VFE bound with 64 k-means++ inducing inputs, as ExactGP,
+    where that bound is tight, else as "sparse"; hyper="sparse": this model's own
+    objective, FITC likelihood or VFE bound with its own M inducing inputs; hyper="screen":
+    no polish); then M inducing inputs by k-means++ in the kernel's metric (or given) and
+    the sparse posterior on all points. `polished_with` says which objective was used.
     """
 
     TYPE = "sparse"
@@ -160,26 +223,39 @@ class SparseGP(GPBase):
         self._b_matrix: np.ndarray | None = None
 
     def fit(self, x: Any, y: Any, restarts: int = 3, rng: np.random.Generator | None = None,
-            max_iter: int = 200, hyper_subset: int | None = 512, theta: Any = None,
-            hyper: str = "subset", inducing_inputs: Any = None) -> "SparseGP":
-        """Fit on X (N, D), y (N,). `theta` fixes the hyperparameters (log space);
-        `inducing_inputs` (M, D, raw units) fixes Z; with M >= N and no Z given, Z = X."""
-        if hyper not in ("subset", "sparse"):
-            raise ValueError(f"hyper must be 'subset' or 'sparse', got {hyper!r}")
+            max_iter: int = 200, hyper: str = "vfe", polish_evals: int | None = None,
+            theta: Any = None, inducing_inputs: Any = None) -> "SparseGP":
+        """Fit on X (N, D), y (N,).
+
+        polish_evals caps the evaluations of the polish (None: to convergence). theta (log
+        space) fixes the hyperparameters and skips the search. inducing_inputs (M, D, raw
+        units) fixes Z; with M >= N and no Z given, Z = X."""
+        if hyper not in ("vfe", "sparse", "screen"):
+            raise ValueError(f"hyper must be 'vfe', 'sparse' or 'screen', got {hyper!r}")
         x, y, xs, ys, rng = self._start_fit(x, y, rng)
-        self.theta = theta = self._initial_hyper(xs, ys, theta, restarts, rng, max_iter, hyper_subset)
+        if theta is not None:
+            self.theta = self._check_theta(theta, x.shape[1])
+        else:
+            self.theta = self._screen(xs, ys, restarts, rng, max_iter)
+            self.polished_with = "screen"
+            if hyper == "vfe" and x.shape[0] > gk.SCREEN_POINTS:
+                polished = vfe_polish(self.theta, xs, ys, rng, max_iter, polish_evals)
+                if polished is None:          # bound too loose here: the model's own
+                    hyper = "sparse"          # objective, O(N M^2) per step, capped
+                    polish_evals = polish_evals or FALLBACK_EVALS
+                else:
+                    self.theta, self.polished_with = polished, "vfe"
         if inducing_inputs is not None:
             z_raw = np.array(inducing_inputs, dtype=float).reshape(-1, x.shape[1])
         elif self.n_inducing >= x.shape[0]:
-            z_raw = x.copy()
+            z_raw = x.copy()               # exactly the training inputs: M = N equals exact
         else:
-            sw = np.sqrt(gk.unpack(theta, x.shape[1]).w)
-            z_raw = kmeanspp(xs * sw, self.n_inducing, rng) / sw * self.scaler.x_scale + self.scaler.x_mean
+            z_raw = inducing_for(self.theta, xs, self.n_inducing, rng) * self.scaler.x_scale + self.scaler.x_mean
         self.inputs = z_raw
-        zs = self.scaler.x(z_raw)       # what _build_cache derives: one source of truth
-        if hyper == "sparse":
-            self.theta, _ = gk.maximise(lambda t: self._objective(t, zs, xs, ys), self.theta, 1, rng,
-                                        max_iter)
+        zs = self.scaler.x(z_raw)          # what _build_cache derives: one source of truth
+        if theta is None and hyper == "sparse":
+            self.theta = polish(self.theta, zs, xs, ys, self.method, rng, max_iter, polish_evals)
+            self.polished_with = self.method
         terms = _Terms(self.theta, zs, xs, ys, self.method)
         self.alpha = terms.alpha_u()
         self._b_matrix = terms.b
@@ -187,16 +263,13 @@ class SparseGP(GPBase):
         self._var_cache = (terms.lc, terms.lb)
         return self
 
-    def _objective(self, theta: np.ndarray, zs: np.ndarray, xs: np.ndarray, ys: np.ndarray):
-        terms = _Terms(theta, zs, xs, ys, self.method)
-        return terms.value, terms.gradient(theta, zs, xs, ys, self.method)
-
     def log_marginal_likelihood(self, theta: Any) -> tuple[float, np.ndarray]:
         """(F, dF/dtheta): the FITC marginal likelihood or the VFE bound, on the last fit's
         standardised data and inducing inputs; theta in log space [log w.., log v0, log v1]."""
         if self._train is None:
             raise RuntimeError("log_marginal_likelihood needs the training data of a fit()")
-        return self._objective(np.asarray(theta, dtype=float), self.scaler.x(self.inputs), *self._train)
+        return objective(np.asarray(theta, dtype=float), self.scaler.x(self.inputs), *self._train,
+                         self.method)
 
     def _explained(self, ks: np.ndarray) -> np.ndarray:
         # k*^T (Kuu^-1 - A^-1) k* = |Lc^-1 k*|^2 - |LB^-1 Lc^-1 k*|^2

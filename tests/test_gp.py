@@ -4,6 +4,7 @@ M = N, fitting a known function, fast path, YAML round trip, strict loading."""
 from __future__ import annotations
 
 import math
+import pickle
 
 import numpy as np
 import pytest
@@ -79,15 +80,35 @@ def test_fit_recovers_known_function_and_noise():
     assert np.max(np.abs(g)) < 1e-2 * 300
 
 
-def test_hyper_subset_fit_is_close_to_full_fit():
-    x, y, _ = known_data(600, noise=0.05)
-    xt, _, ft = known_data(200, seed=9)
-    full = ExactGP().fit(x, y)
+def test_vfe_polish_reaches_the_exact_optimum():
+    """The default search (screened restarts, VFE polish on all points) against the exact
+    likelihood maximised on all points: the same likelihood to within 1 nat."""
+    x, y, _ = known_data(400, noise=0.05)
+    fast = ExactGP().fit(x, y)
+    full = ExactGP().fit(x, y, hyper="exact")
+    l_fast, _ = full.log_marginal_likelihood(fast.theta)
+    l_full, _ = full.log_marginal_likelihood(full.theta)
+    assert l_fast == pytest.approx(l_full, abs=1.0)
+    assert l_full > full.log_marginal_likelihood(gk.initial_theta(x, 3))[0] + 50.0
+    # polishing on a subset: a cheaper, looser estimate; the posterior still uses all points
     sub = ExactGP().fit(x, y, hyper_subset=200)
-    r_full = np.sqrt(np.mean((full.predict(xt) - ft) ** 2))
-    r_sub = np.sqrt(np.mean((sub.predict(xt) - ft) ** 2))
-    assert r_sub < 1.3 * r_full
-    assert sub.inputs.shape[0] == 600          # the posterior uses every point
+    assert sub.inputs.shape[0] == 400
+    assert full.log_marginal_likelihood(sub.theta)[0] > l_full - 20.0
+
+
+def test_default_search_falls_back_to_exact_where_vfe_is_loose():
+    """A wiggly 5-input function: 64 inducing inputs miss most of the prior, the VFE bound
+    would call everything noise; the search notices and polishes with the exact likelihood."""
+    rng = np.random.default_rng(0)
+    f = lambda x: np.sin(2 * x[:, 0]) * np.cos(1.5 * x[:, 1]) + 0.5 * np.tanh(3 * x[:, 2]) + 0.3 * x[:, 3] ** 2
+    x = rng.uniform(-2, 2, (400, 5))
+    y = f(x) + 0.05 * rng.normal(size=400)
+    gp = ExactGP().fit(x, y)
+    assert gp.polished_with == "exact"
+    xt = rng.uniform(-2, 2, (500, 5))
+    assert np.sqrt(np.mean((gp.predict(xt) - f(xt)) ** 2)) < 0.15     # function range ~ +-1.8
+    near_linear = ExactGP().fit(*known_data(300)[:2])
+    assert near_linear.polished_with in ("vfe", "exact")
 
 
 def test_fast_path_and_gradient_match_batch_predict():
@@ -122,6 +143,9 @@ def test_yaml_round_trip_predicts_bit_identically(make):
     assert np.array_equal(m0, m1) and np.array_equal(v0, v1)
     assert all(gp.predict_mean_one(p) == loaded.predict_mean_one(p) for p in xt)
     assert loaded.to_dict() == gp.to_dict()
+    unpickled = pickle.loads(pickle.dumps(gp))       # the fast path's closure is rebuilt
+    assert np.array_equal(unpickled.predict(xt), m0)
+    assert all(gp.predict_mean_one(p) == unpickled.predict_mean_one(p) for p in xt)
 
 
 def test_from_dict_errors_name_the_key():
@@ -162,13 +186,16 @@ def test_sparse_with_all_points_equals_exact(method):
 
 
 @pytest.mark.parametrize("method", ["fitc", "vfe"])
-@pytest.mark.parametrize("ard", [True, False])
-def test_sparse_gradient_matches_finite_differences(method, ard):
+@pytest.mark.parametrize("theta", [THETA, np.log([0.4, 0.02, 1.7]), np.log([3e-3, 3e-3, 3e-3, 0.01, 1.2])],
+                         ids=["ard", "isotropic", "long-scales"])
+def test_sparse_gradient_matches_finite_differences(method, theta):
+    """Including long length scales, where Kuu is ill-conditioned (cond ~1e9; NARX data of
+    a near-linear system lands there), which an explicit-inverse gradient gets wrong."""
     x, y, _ = known_data(120)
-    theta = THETA if ard else np.log([0.4, 0.02, 1.7])
-    sp = SparseGP(n_inducing=15, method=method, ard=ard).fit(x, y, theta=theta)
+    sp = SparseGP(n_inducing=15, method=method, ard=theta.size == 5).fit(x, y, theta=theta)
     _, g = sp.log_marginal_likelihood(theta)
-    np.testing.assert_allclose(g, fd_grad(sp.log_marginal_likelihood, theta), rtol=1e-5, atol=1e-5)
+    fd = fd_grad(sp.log_marginal_likelihood, theta)
+    np.testing.assert_allclose(g, fd, rtol=0, atol=1e-6 * np.max(np.abs(fd)) + 1e-5)
 
 
 def test_vfe_bound_is_below_exact_likelihood():
@@ -182,14 +209,15 @@ def test_vfe_bound_is_below_exact_likelihood():
 def test_sparse_fit_on_many_points_tracks_the_function(method):
     x, y, _ = known_data(4000, noise=0.05)
     xt, _, ft = known_data(300, seed=9)
-    sp = SparseGP(n_inducing=100, method=method).fit(x, y, hyper_subset=400)
-    rmse = float(np.sqrt(np.mean((sp.predict(xt) - ft) ** 2)))
-    assert rmse < 0.03
-    _, var = sp.predict(xt, return_var=True)
+    gp = SparseGP(n_inducing=100, method=method).fit(x, y)            # default: VFE polish
+    assert np.sqrt(np.mean((gp.predict(xt) - ft) ** 2)) < 0.03        # below the 0.05 noise
+    _, var = gp.predict(xt, return_var=True)
     assert np.all(var > 0.5 * 0.05 ** 2)         # never below the noise it learnt
-    refined = SparseGP(n_inducing=100, method=method).fit(
-        x, y, hyper="sparse", hyper_subset=400, max_iter=30)
-    assert refined.log_marginal_likelihood(refined.theta)[0] >= sp.log_marginal_likelihood(sp.theta)[0] - 1e-6
+    # polishing with the model's own objective can only raise it above the screened start
+    screened = SparseGP(n_inducing=100, method=method).fit(x, y, hyper="screen")
+    own = SparseGP(n_inducing=100, method=method).fit(x, y, hyper="sparse", polish_evals=20)
+    assert np.array_equal(own.inputs, screened.inputs)         # same screening, same Z
+    assert own.log_marginal_likelihood(own.theta)[0] > screened.log_marginal_likelihood(screened.theta)[0]
 
 
 def test_kmeanspp_covers_the_clusters():
