@@ -3,6 +3,9 @@
 PY ?= python3
 VENV := .venv
 STAMP := $(VENV)/.installed
+# Small dense linear algebra (GP fits, 2-core CI): BLAS threads only add contention.
+export OPENBLAS_NUM_THREADS ?= 1
+export OMP_NUM_THREADS ?= 1
 
 .PHONY: run test demo bench clean
 
