@@ -16,7 +16,7 @@ $(STAMP): pyproject.toml
 	@touch $(STAMP)
 
 run: $(STAMP)
-	@if $(VENV)/bin/python -c 'import sitl.cli' 2>/dev/null; then $(VENV)/bin/mavquad sitl $(ARGS); else $(VENV)/bin/mavquad demo $(ARGS); fi
+	$(VENV)/bin/mavquad sitl $(ARGS)
 
 demo: $(STAMP)
 	$(VENV)/bin/mavquad demo $(ARGS)
