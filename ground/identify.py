@@ -388,9 +388,12 @@ class FitOptions:
     lags: int = 2
     gp_n_max: int = 1000
     gp_hyper_subset: int | None = 400
-    # GP-NARX sample time = flight dt x this (see fit_gp: attitude at 25 Hz, thrust at 100 Hz)
-    gp_decimate: dict[str, int] = field(default_factory=lambda: {"roll": 4, "pitch": 4, "yaw_rate": 4,
-                                                                 "thrust": 1})
+    # GP-NARX candidates (decimation of the flight rate, lags), chosen per subsystem by
+    # free-run RMSE on the last `gp_holdout` of each identification record (see select_gp)
+    gp_candidates: dict[str, tuple[tuple[int, int], ...]] = field(default_factory=lambda: {
+        "roll": ((2, 2), (4, 2), (8, 2), (4, 1)), "pitch": ((2, 2), (4, 2), (8, 2), (4, 1)),
+        "yaw_rate": ((2, 2), (4, 2), (8, 2), (4, 1)), "thrust": ((1, 2), (2, 2), (4, 2))})
+    gp_holdout: float = 0.25
     gp_sparse_inducing: int | None = None
     gp_restarts: int = 2
     max_delay_s: float = 0.4
@@ -447,13 +450,10 @@ def fit_hybrid(flights: Sequence[Uniform], opts: FitOptions | None = None,
         gp, gp_dt = None, dt
         if method in ("gp", "both"):
             td = pm.model.td_s if isinstance(pm.model, Fopdt) else 0.0
-            dec = max(1, int(opts.gp_decimate.get(sub, 1)))
-            progress(f"  gp  fitting NARX (L={opts.lags}, {1 / (dt * dec):g} Hz, dead time {td:.3f} s) ...")
-            g = fit_gp(data, dt, opts.lags, td, dec, opts.gp_n_max, opts.gp_hyper_subset,
-                       opts.gp_sparse_inducing, opts.gp_restarts, rng)
+            g, scores = select_gp(data, dt, td, opts.gp_candidates.get(sub, ((1, opts.lags),)), opts, rng, progress)
             gp, gp_dt = g.model, g.dt_s
             row["gp"] = {"n_train": g.n_train, "rmse": g.rmse, "fit_pct": g.fit_pct, "delay": g.model.delay,
-                         "sample_time_s": g.dt_s, "lags": opts.lags}
+                         "sample_time_s": g.dt_s, "lags": g.model.lags, "holdout_rmse": scores}
             progress(f"  gp  N={g.n_train}  free-run RMSE {g.rmse:.4g} {UNIT[sub]}")
         keep_pm = method in ("pm", "both")
         fly = opts.fly.get(sub, "pm")
@@ -465,6 +465,51 @@ def fit_hybrid(flights: Sequence[Uniform], opts: FitOptions | None = None,
         summary.rows[sub] = row
     cfg = HybridConfig(**subs, mass_kg=mass, name=name, notes=notes)
     return HybridVehicle(cfg), summary
+
+
+def select_gp(data, dt: float, td_s: float, candidates, opts: FitOptions, rng: np.random.Generator,
+              progress: Progress = no_progress) -> tuple[GpFit, dict[str, float]]:
+    """Pick the GP-NARX sample rate and lags by free-run RMSE on held-out data.
+
+    One-step GP-NARX fits are fragile in free run (a map that predicts the next sample well
+    can still drift when fed its own outputs), and which rate/lags work depends on the data:
+    so each candidate is trained on the first part of every record and judged by free-run
+    simulation, the way validation will judge it, on the held-out last part (time-series
+    hold-out, never shuffled samples).
+    """
+    from models.hybrid import Subsystem
+
+    fit_part, hold_part = [], []
+    for u, y in data:
+        k = int(len(y) * (1.0 - opts.gp_holdout))
+        fit_part.append((u[:k], y[:k]))
+        hold_part.append((u[k:], y[k:]))
+    scores: dict[str, float] = {}
+    best = None
+    if len(candidates) > 1:
+        for dec, lags in candidates:
+            try:
+                g = fit_gp(fit_part, dt, lags, td_s, dec, opts.gp_n_max, opts.gp_hyper_subset,
+                           opts.gp_sparse_inducing, opts.gp_restarts, rng)
+            except ValueError:
+                continue
+            sub = Subsystem("gp", None, g.model, g.dt_s)
+            yh = np.concatenate([simulate_subsystem(sub, "gp", u, y, dt) for u, y in hold_part])
+            e = rmse(yh, np.concatenate([y for _, y in hold_part]))
+            e = e if math.isfinite(e) else math.inf
+            key = f"{1 / g.dt_s:g}Hz_L{lags}"
+            scores[key] = e
+            progress(f"  gp  candidate {key}: hold-out free-run RMSE {e:.4g}")
+            if best is None or e < best[0]:
+                best = (e, g)
+    if best is not None:
+        # kept as trained: a refit on all the data is a different (unvalidated) GP, and
+        # GP-NARX free runs are sensitive enough to that to matter
+        return best[1], scores
+    dec, lags = candidates[0]
+    g = fit_gp(data, dt, lags, td_s, dec, opts.gp_n_max, opts.gp_hyper_subset, opts.gp_sparse_inducing,
+               opts.gp_restarts, rng)
+    return g, scores
 
 
 def _describe(m: Fopdt | StaticGain, se: dict[str, float]) -> str:

@@ -68,47 +68,70 @@ class Report:
         return "\n".join(lines)
 
 
-def validate(vehicle: HybridVehicle, flight: Uniform, table2: bool = True) -> Report:
+def validate(vehicle: HybridVehicle, flight: Uniform | list[Uniform], table2: bool = True) -> Report:
+    """Tables I and II over one flight or several contiguous segments (pooled RMSE; every
+    segment is simulated from its own first samples)."""
     cfg = vehicle.config
-    f = derive_signals(flight, cfg.mass_kg)
-    dt = f.dt_s
-    rep = Report(n_samples=len(f), duration_s=float(f.t_s[-1] - f.t_s[0]) if len(f) else 0.0,
-                 source=str(f.meta.get("source", "flight")))
+    segs = [derive_signals(f, cfg.mass_kg) for f in (flight if isinstance(flight, list) else [flight])]
+    if not segs or not any(len(f) > 2 for f in segs):
+        raise ValueError("validation flight is empty")
+    segs = [f for f in segs if len(f) > 2]
+    rep = Report(n_samples=sum(len(f) for f in segs),
+                 duration_s=sum(float(f.t_s[-1] - f.t_s[0]) for f in segs),
+                 source=str(segs[0].meta.get("source", "flight")))
     for sub in SUBSYSTEMS:
-        if not (f.has(INPUT[sub]) and f.has(OUTPUT[sub])):
+        use = [f for f in segs if f.has(INPUT[sub]) and f.has(OUTPUT[sub])]
+        if not use:
             continue
-        u, y = f.cols[INPUT[sub]], f.cols[OUTPUT[sub]]
         s = cfg.subsystem(sub)
-        preds: dict[str, np.ndarray] = {}
-        if s.pm is not None:
-            preds["pm"] = s.pm.simulate(u, dt, float(y[0]))
-        if s.gp is not None:
-            preds["gp"] = simulate_subsystem(s, "gp", u, y, dt)
-        if s.arx is not None and abs(s.arx.dt_s - dt) < 1e-9:
-            preds["arx"] = s.arx.simulate(u, float(y[0]), float(y[1]))
-        rep.table1[sub] = {m: {"rmse": rmse(p, y), "fit_pct": fit_percent(p, y)} for m, p in preds.items()}
-        rep.traces[sub] = (f.t_s, y, preds)
+        preds: dict[str, list[np.ndarray]] = {}
+        for f in use:
+            u, y, dt = f.cols[INPUT[sub]], f.cols[OUTPUT[sub]], f.dt_s
+            if s.pm is not None:
+                preds.setdefault("pm", []).append(s.pm.simulate(u, dt, float(y[0])))
+            if s.gp is not None:
+                preds.setdefault("gp", []).append(simulate_subsystem(s, "gp", u, y, dt))
+            if s.arx is not None and abs(s.arx.dt_s - dt) < 1e-9:
+                preds.setdefault("arx", []).append(s.arx.simulate(u, float(y[0]), float(y[1])))
+        y_all = np.concatenate([f.cols[OUTPUT[sub]] for f in use])
+        cat = {m: np.concatenate(p) for m, p in preds.items() if len(p) == len(use)}
+        rep.table1[sub] = {m: {"rmse": rmse(p, y_all), "fit_pct": fit_percent(p, y_all)} for m, p in cat.items()}
+        rep.traces[sub] = (_join([f.t_s for f in use]), _join([f.cols[OUTPUT[sub]] for f in use]),
+                           {m: _join(p) for m, p in preds.items() if len(p) == len(use)})
     if not table2:
         rep.table2_note = "(Table II not computed)"
-    elif not all(f.has(a) for a in ACC):
+    elif not all(f.has(a) for f in segs for a in ACC):
         rep.table2_note = ("(Table II needs ax/ay/az_ned_m_s2 in the flight; this one has no "
                            "world-frame accelerations, e.g. no motion capture or GPS)")
-    elif not all(f.has(INPUT[s]) for s in SUBSYSTEMS) or not f.has("roll_rad"):
+    elif not all(f.has(INPUT[s]) and f.has("roll_rad") and f.has("pitch_rad") for f in segs for s in SUBSYSTEMS):
         rep.table2_note = "(Table II needs all four commands and the attitude)"
     else:
         variants = {"pm": {s: "pm" for s in SUBSYSTEMS if cfg.subsystem(s).pm is not None},
                     "gp": {s: "gp" for s in SUBSYSTEMS if cfg.subsystem(s).gp is not None}}
         flown = {s: cfg.subsystem(s).use for s in SUBSYSTEMS}
-        accs: dict[str, np.ndarray] = {}
-        for m, use in variants.items():
-            if len(use) == len(SUBSYSTEMS) and use != flown:
-                accs[m] = replay(vehicle.with_use(use), f)
-        accs["hybrid"] = replay(vehicle, f)
+        vehicles = {m: vehicle.with_use(use) for m, use in variants.items()
+                    if len(use) == len(SUBSYSTEMS) and use != flown}
+        vehicles["hybrid"] = vehicle
+        accs = {m: [replay(v, f) for f in segs] for m, v in vehicles.items()}
+        meas = np.vstack([np.column_stack([f.cols[n] for n in ACC]) for f in segs])
         for m, a in accs.items():
-            rep.table2[m] = {ACC_LABEL[n]: rmse(a[:, i], f.cols[n]) for i, n in enumerate(ACC)}
+            a_all = np.vstack(a)
+            rep.table2[m] = {ACC_LABEL[n]: rmse(a_all[:, i], meas[:, i]) for i, n in enumerate(ACC)}
+        t_all = _join([f.t_s for f in segs])
         for i, n in enumerate(ACC):
-            rep.traces[ACC_LABEL[n]] = (f.t_s, f.cols[n], {m: a[:, i] for m, a in accs.items()})
+            rep.traces[ACC_LABEL[n]] = (t_all, _join([f.cols[n] for f in segs]),
+                                        {m: _join([x[:, i] for x in a]) for m, a in accs.items()})
     return rep
+
+
+def _join(parts: list[np.ndarray]) -> np.ndarray:
+    """Concatenate segments with a NaN between them (plots show the break)."""
+    out = []
+    for i, p in enumerate(parts):
+        if i:
+            out.append(np.array([np.nan]))
+        out.append(np.asarray(p, float))
+    return np.concatenate(out)
 
 
 def replay(vehicle: HybridVehicle, f: Uniform) -> np.ndarray:

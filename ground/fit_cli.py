@@ -1,0 +1,116 @@
+"""`mavquad fit FLIGHTS... --out model.yaml`: identify a hybrid model from flight logs.
+
+Each subsystem (roll, pitch, yaw rate, thrust) gets a process model (FOPDT; static gain for
+thrust), a GP-NARX, or both (`--roll pm|gp|both`, ...); `--fly SUB=pm|gp` picks what the
+emulator flies when both are kept (default: the thesis's hybrid, PM attitude + GP thrust).
+An ARX(2,1)+delay baseline is always fitted and stored for validate to report.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from ground.cli import CliError
+from ground.flight_select import FlightError, Selection, load
+from ground.flightlog import MissingSignals
+from ground.identify import SUBSYSTEMS, FitOptions, fit_hybrid, no_progress, stderr_progress
+from models.schema import dump_document
+
+
+def add_selection_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--rate-hz", type=float, default=None,
+                   help="resample to this rate (default: keep a uniform log's rate, else 100 Hz)")
+    p.add_argument("--mode", action="append", default=None, metavar="MODE",
+                   help="keep only these flight-mode segments (repeatable), e.g. MANUAL")
+    p.add_argument("--airborne", action="store_true", help="keep only airborne time")
+    p.add_argument("--window", default=None, metavar="T0:T1", help="keep log time T0..T1 seconds")
+    p.add_argument("--half", choices=("first", "second"), default=None,
+                   help="keep the first or second half of the selected time (identify / validate split)")
+    p.add_argument("--max-gap-s", type=float, default=0.5, help="split segments at sample gaps longer than this")
+    p.add_argument("--mass-kg", type=float, default=None,
+                   help="vehicle mass: thrust = -mass x f_z when the log has no thrust (default: log meta, else 1)")
+
+
+def selection_from_args(args: argparse.Namespace) -> Selection:
+    window = None
+    if args.window:
+        try:
+            a, b = (float(x) for x in args.window.split(":"))
+        except ValueError:
+            raise CliError(f"--window must be T0:T1 in seconds, got {args.window!r}") from None
+        window = (a, b)
+    if args.rate_hz is not None and not args.rate_hz > 0:
+        raise CliError("--rate-hz must be > 0")
+    return Selection(rate_hz=args.rate_hz, modes=tuple(args.mode) if args.mode else None, airborne=args.airborne,
+                     window_s=window, half=args.half, max_gap_s=args.max_gap_s)
+
+
+def load_or_fail(paths, sel: Selection):
+    try:
+        return load(paths, sel)
+    except (FlightError, MissingSignals) as e:
+        raise CliError(str(e)) from None
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("flights", nargs="+", metavar="FLIGHT",
+                   help="flight logs: NPZ (mavquad), or any format ground.readers reads (tlog, ULog, .bin, CSV)")
+    p.add_argument("--out", required=True, help="model YAML to write")
+    for sub in SUBSYSTEMS:
+        p.add_argument(f"--{sub.replace('_', '-')}", dest=f"m_{sub}", choices=("pm", "gp", "both"),
+                       default="both", help=f"method(s) for {sub}")
+    p.add_argument("--fly", action="append", default=[], metavar="SUB=METHOD",
+                   help="what the model flies when both are fitted (default roll/pitch/yaw_rate=pm, thrust=gp)")
+    p.add_argument("--thrust-pm", choices=("static", "fopdt"), default="static",
+                   help="process model for thrust (the thesis: static gain)")
+    p.add_argument("--gp-n-max", type=int, default=1000, help="exact-GP training rows (thinned evenly in time)")
+    p.add_argument("--gp-sparse", type=int, default=None, metavar="M",
+                   help="use a sparse GP with M inducing points on every row instead")
+    p.add_argument("--gp-restarts", type=int, default=2, help="marginal-likelihood optimiser restarts")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--name", default="hybrid", help="model name stored in the file")
+    p.add_argument("--notes", default="", help="provenance note stored in the file")
+    p.add_argument("--json", action="store_true", help="print the fit summary as JSON on stdout")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    add_selection_arguments(p)
+
+
+def run(args: argparse.Namespace) -> int:
+    sel = selection_from_args(args)
+    fly = {"roll": "pm", "pitch": "pm", "yaw_rate": "pm", "thrust": "gp"}
+    for item in args.fly:
+        sub, _, method = item.partition("=")
+        sub = sub.replace("-", "_")
+        if sub not in SUBSYSTEMS or method not in ("pm", "gp"):
+            raise CliError(f"--fly expects SUB=pm|gp with SUB in {', '.join(SUBSYSTEMS)}, got {item!r}")
+        fly[sub] = method
+    methods = {sub: getattr(args, f"m_{sub}") for sub in SUBSYSTEMS}
+    for sub, m in methods.items():
+        if m != "both":
+            fly[sub] = m
+    if args.mass_kg is not None and not args.mass_kg > 0:
+        raise CliError("--mass-kg must be > 0")
+    if args.gp_n_max < 10:
+        raise CliError("--gp-n-max must be >= 10")
+    progress = no_progress if args.quiet else stderr_progress
+    flights = load_or_fail(args.flights, sel)
+    progress(f"fit: {len(flights)} segment(s) from {len(args.flights)} file(s)")
+    opts = FitOptions(methods=methods, fly=fly, thrust_pm=args.thrust_pm, mass_kg=args.mass_kg,
+                      gp_n_max=args.gp_n_max, gp_sparse_inducing=args.gp_sparse, gp_restarts=args.gp_restarts,
+                      seed=args.seed)
+    notes = args.notes or f"fitted by mavquad fit from {', '.join(args.flights)} ({sel})"
+    try:
+        vehicle, summary = fit_hybrid(flights, opts, progress, name=args.name, notes=notes)
+    except (ValueError, MissingSignals) as e:
+        raise CliError(str(e)) from None
+    try:
+        dump_document(vehicle.to_dict(), args.out)
+    except OSError as e:
+        raise CliError(f"{args.out}: cannot write ({e.strerror or e})") from None
+    progress(f"wrote {args.out} (flies: " + ", ".join(f"{s}={vehicle.config.subsystem(s).use}" for s in SUBSYSTEMS)
+             + f"; hover thrust {vehicle.hover_thrust_norm:.3f})")
+    if args.json:
+        print(json.dumps({"out": args.out, "hover_thrust_norm": vehicle.hover_thrust_norm,
+                          "mass_kg": vehicle.config.mass_kg, "subsystems": summary.to_json()}))
+    return 0

@@ -1,0 +1,50 @@
+"""`mavquad validate MODEL FLIGHT`: Table I / II RMSEs (text or --json) and error plots."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from ground.cli import CliError
+from ground.fit_cli import add_selection_arguments, load_or_fail, selection_from_args
+from models.loader import load_model
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("model", help="hybrid model YAML (from mavquad fit)")
+    p.add_argument("flights", nargs="+", metavar="FLIGHT", help="validation flight(s), not used for fitting")
+    p.add_argument("--json", action="store_true", help="print the tables as one JSON object")
+    p.add_argument("--plots", default=None, metavar="DIR", help="write PNG error-vs-time plots here")
+    p.add_argument("--no-table2", action="store_true", help="skip the open-loop acceleration replay")
+    add_selection_arguments(p)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ground.validate import validate
+    from models.hybrid import HybridVehicle
+
+    model = load_model(args.model)
+    if not isinstance(model, HybridVehicle):
+        raise CliError(f"{args.model}: validate needs an identified (kind: hybrid) model")
+    flights = load_or_fail(args.flights, selection_from_args(args))
+    try:
+        rep = validate(model, flights, table2=not args.no_table2)
+    except ValueError as e:
+        raise CliError(str(e)) from None
+    written = []
+    if args.plots:
+        from ground.plots import error_plots
+
+        try:
+            written = error_plots(rep, args.plots)
+        except OSError as e:
+            raise CliError(f"{args.plots}: cannot write plots ({e.strerror or e})") from None
+    if args.json:
+        out = rep.to_json()
+        out["plots"] = [str(w) for w in written]
+        print(json.dumps(out))
+    else:
+        print(rep.text())
+        for w in written:
+            print(f"plot: {w}")
+    return 0
