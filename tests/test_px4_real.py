@@ -1,0 +1,48 @@
+"""The real PX4 S250 flight (../shared/data): identify on the first half of MANUAL, validate
+on the second. Process models and the ARX baseline (the GP numbers are in
+tools/ident_report.py: they take minutes)."""
+
+from __future__ import annotations
+
+import pytest
+
+from ground.flight_select import Selection, load
+from ground.identify import derive_signals, fit_arx, fit_fopdt, fit_percent, subsystem_io
+
+PX4 = "real/px4_s250aq_2016-12-13.csv.gz"
+
+
+@pytest.fixture(scope="module")
+def halves(request):
+    from tests.conftest import SHARED_DATA
+
+    if not (SHARED_DATA / "real").is_dir():
+        pytest.skip("reference data ../shared/data is absent")
+    path = SHARED_DATA / PX4
+    sel = dict(rate_hz=100.0, modes=("MANUAL",), airborne=True)
+    a = [derive_signals(u, 0.5) for u in load([path], Selection(**sel, half="first"))]
+    b = [derive_signals(u, 0.5) for u in load([path], Selection(**sel, half="second"))]
+    return a, b
+
+
+# free-run fit % floors on the validation half; measured reference (ARX): ~95 / 82 / 89
+FLOORS = {"roll": (93.0, 90.0), "pitch": (78.0, 78.0), "yaw_rate": (85.0, 78.0)}
+
+
+@pytest.mark.parametrize("sub", ["roll", "pitch", "yaw_rate"])
+def test_pm_and_arx_fit_on_held_out_half(halves, sub):
+    a, b = halves
+    assert a[-1].t_s[-1] <= b[0].t_s[0]  # split in time, no overlap
+    ident, val = subsystem_io(a, sub), subsystem_io(b, sub)
+    pm = fit_fopdt(ident, 0.01).model
+    arx = fit_arx(ident, 0.01).model
+    import numpy as np
+
+    y = np.concatenate([y for _, y in val])
+    y_pm = np.concatenate([pm.simulate(u, 0.01, y[0]) for u, y in val])
+    y_arx = np.concatenate([arx.simulate(u, y[0], y[1]) for u, y in val])
+    pm_floor, arx_floor = FLOORS[sub]
+    assert fit_percent(y_pm, y) >= pm_floor
+    assert fit_percent(y_arx, y) >= arx_floor
+    # a real 250 quad's attitude loop: near-unit gain, tens of ms of lag and dead time
+    assert 0.85 < pm.k < 1.15 and 0.0 < pm.td_s < 0.2 and pm.tp_s < 0.3
