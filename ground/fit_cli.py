@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 
 from ground.cli import CliError
 from ground.flight_select import FlightError, Selection, load
@@ -68,6 +69,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--gp-sparse", type=int, default=None, metavar="M",
                    help="use a sparse GP with M inducing points on every row instead")
     p.add_argument("--gp-restarts", type=int, default=2, help="marginal-likelihood optimiser restarts")
+    p.add_argument("--tilt-max-deg", type=float, default=45.0,
+                   help="roll/pitch reference clamp of the flown model (the autopilot's, e.g. PX4 MPC_MAN_TILT_MAX)")
+    p.add_argument("--yaw-rate-max-deg-s", type=float, default=200.0, help="yaw-rate reference clamp")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--name", default="hybrid", help="model name stored in the file")
     p.add_argument("--notes", default="", help="provenance note stored in the file")
@@ -91,6 +95,8 @@ def run(args: argparse.Namespace) -> int:
             fly[sub] = m
     if args.mass_kg is not None and not args.mass_kg > 0:
         raise CliError("--mass-kg must be > 0")
+    if not (0 < args.tilt_max_deg <= 90 and args.yaw_rate_max_deg_s > 0):
+        raise CliError("--tilt-max-deg must be in (0, 90] and --yaw-rate-max-deg-s > 0")
     if args.gp_n_max < 10:
         raise CliError("--gp-n-max must be >= 10")
     progress = no_progress if args.quiet else stderr_progress
@@ -98,7 +104,8 @@ def run(args: argparse.Namespace) -> int:
     progress(f"fit: {len(flights)} segment(s) from {len(args.flights)} file(s)")
     opts = FitOptions(methods=methods, fly=fly, thrust_pm=args.thrust_pm, mass_kg=args.mass_kg,
                       gp_n_max=args.gp_n_max, gp_sparse_inducing=args.gp_sparse, gp_restarts=args.gp_restarts,
-                      seed=args.seed)
+                      seed=args.seed, tilt_max_rad=math.radians(args.tilt_max_deg),
+                      yaw_rate_max_rad_s=math.radians(args.yaw_rate_max_deg_s))
     notes = args.notes or f"fitted by mavquad fit from {', '.join(args.flights)} ({sel})"
     try:
         vehicle, summary = fit_hybrid(flights, opts, progress, name=args.name, notes=notes)

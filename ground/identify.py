@@ -222,7 +222,11 @@ def fit_fopdt(data: Sequence[tuple[np.ndarray, np.ndarray]], dt_s: float, max_de
     x0f = np.clip([x0[i] for i in free], [lb[i] + 1e-12 for i in free], [ub[i] - 1e-12 for i in free])
     # the delay enters through a piecewise-linear interpolation: several starts around the guess
     best = None
-    for td0 in {float(x0f[2]), max(0.0, float(x0f[2]) - dt_s), min(max_delay_s, float(x0f[2]) + dt_s)}:
+    # dead time and lag trade off (several local minima): start around the guess and on a
+    # coarse grid of dead times, keep the lowest cost
+    starts = {float(x0f[2]), max(0.0, float(x0f[2]) - dt_s), min(max_delay_s, float(x0f[2]) + dt_s),
+              *(float(v) for v in np.linspace(0.0, max_delay_s, 5)[:-1])}
+    for td0 in sorted(starts):
         start = np.array(x0f)
         start[2] = min(max(td0, lb[2]), ub[2])
         r = least_squares(resid_free, start, bounds=([lb[i] for i in free], [ub[i] for i in free]),
@@ -398,6 +402,8 @@ class FitOptions:
     gp_restarts: int = 2
     max_delay_s: float = 0.4
     seed: int = 0
+    tilt_max_rad: float = math.radians(45.0)  # the flown model's reference clamps
+    yaw_rate_max_rad_s: float = math.radians(200.0)
 
 
 @dataclass
@@ -463,7 +469,8 @@ def fit_hybrid(flights: Sequence[Uniform], opts: FitOptions | None = None,
             fly = "gp"
         subs[sub] = Subsystem(fly, pm.model if keep_pm or fly == "pm" else None, gp, gp_dt, arx.model)
         summary.rows[sub] = row
-    cfg = HybridConfig(**subs, mass_kg=mass, name=name, notes=notes)
+    cfg = HybridConfig(**subs, mass_kg=mass, tilt_max_rad=opts.tilt_max_rad,
+                       yaw_rate_max_rad_s=opts.yaw_rate_max_rad_s, name=name, notes=notes)
     return HybridVehicle(cfg), summary
 
 
