@@ -29,8 +29,6 @@ def add_selection_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--half", choices=("first", "second"), default=None,
                    help="keep the first or second half of the selected time (identify / validate split)")
     p.add_argument("--max-gap-s", type=float, default=0.5, help="split segments at sample gaps longer than this")
-    p.add_argument("--mass-kg", type=float, default=None,
-                   help="vehicle mass: thrust = -mass x f_z when the log has no thrust (default: log meta, else 1)")
 
 
 def selection_from_args(args: argparse.Namespace) -> Selection:
@@ -77,6 +75,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--notes", default="", help="provenance note stored in the file")
     p.add_argument("--json", action="store_true", help="print the fit summary as JSON on stdout")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.add_argument("--mass-kg", type=float, default=None,
+                   help="vehicle mass: thrust = -mass x f_z when the log has no thrust (default: log meta, else 1)")
     add_selection_arguments(p)
 
 

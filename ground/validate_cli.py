@@ -15,6 +15,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("flights", nargs="+", metavar="FLIGHT", help="validation flight(s), not used for fitting")
     p.add_argument("--json", action="store_true", help="print the tables as one JSON object")
     p.add_argument("--plots", default=None, metavar="DIR", help="write PNG error-vs-time plots here")
+    # a flight without thrust gets thrust = -m f_z with the model's mass_kg
     p.add_argument("--no-table2", action="store_true", help="skip the open-loop acceleration replay")
     add_selection_arguments(p)
 
