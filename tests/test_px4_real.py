@@ -4,6 +4,9 @@ tools/ident_report.py: they take minutes)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
+import numpy as np
 import pytest
 
 from ground.flight_select import Selection, load
@@ -12,14 +15,16 @@ from ground.identify import derive_signals, fit_arx, fit_fopdt, fit_percent, sub
 PX4 = "real/px4_s250aq_2016-12-13.csv.gz"
 
 
-@pytest.fixture(scope="module")
-def halves(request):
-    from tests.conftest import SHARED_DATA
+# the same place tests/conftest.py's shared_data fixture looks (module scope: read once)
+SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
+
+@pytest.fixture(scope="module")
+def halves():
     if not (SHARED_DATA / "real").is_dir():
         pytest.skip("reference data ../shared/data is absent")
     path = SHARED_DATA / PX4
-    sel = dict(rate_hz=100.0, modes=("MANUAL",), airborne=True)
+    sel = dict(rate_hz=100.0, modes=("MANUAL",), airborne=True, window_s=(0.0, 278.8))
     a = [derive_signals(u, 0.5) for u in load([path], Selection(**sel, half="first"))]
     b = [derive_signals(u, 0.5) for u in load([path], Selection(**sel, half="second"))]
     return a, b
@@ -36,8 +41,6 @@ def test_pm_and_arx_fit_on_held_out_half(halves, sub):
     ident, val = subsystem_io(a, sub), subsystem_io(b, sub)
     pm = fit_fopdt(ident, 0.01).model
     arx = fit_arx(ident, 0.01).model
-    import numpy as np
-
     y = np.concatenate([y for _, y in val])
     y_pm = np.concatenate([pm.simulate(u, 0.01, y[0]) for u, y in val])
     y_arx = np.concatenate([arx.simulate(u, y[0], y[1]) for u, y in val])
@@ -46,3 +49,16 @@ def test_pm_and_arx_fit_on_held_out_half(halves, sub):
     assert fit_percent(y_arx, y) >= arx_floor
     # a real 250 quad's attitude loop: near-unit gain, tens of ms of lag and dead time
     assert 0.85 < pm.k < 1.15 and 0.0 < pm.td_s < 0.2 and pm.tp_s < 0.3
+
+
+def test_bundled_default_reproduces_the_flight(halves):
+    from ground.validate import validate
+    from models.hybrid import HybridVehicle
+    from models.loader import DATA_DIR, load_model
+
+    model = load_model(DATA_DIR / "hybrid_default.yaml")
+    assert isinstance(model, HybridVehicle) and model.config.mass_kg == 0.5
+    # PX4 hover throttle of this quad: thrust_ref_norm in steady flight sits near 0.37
+    assert 0.3 < model.hover_thrust_norm < 0.42
+    rep = validate(model, halves[1], table2=False)
+    assert rep.table1["roll"]["pm"]["fit_pct"] > 90 and rep.table1["yaw_rate"]["pm"]["fit_pct"] > 80
