@@ -342,7 +342,7 @@ def fit_gp(data: Sequence[tuple[np.ndarray, np.ndarray]], dt_s: float, lags: int
     t = np.concatenate([p[1] for p in parts])
     if sparse_inducing:
         gp = SparseGP(min(sparse_inducing, len(t)), "vfe")
-        gp.fit(x, t, restarts=restarts, rng=rng)
+        gp.fit(x, t, restarts=restarts, rng=rng, hyper_subset=hyper_subset)
     else:
         gp = ExactGP()
         if len(t) > n_max:
