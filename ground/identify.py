@@ -481,8 +481,8 @@ def select_gp(data, dt: float, td_s: float, candidates, opts: FitOptions, rng: n
     One-step GP-NARX fits are fragile in free run (a map that predicts the next sample well
     can still drift when fed its own outputs), and which rate/lags work depends on the data:
     so each candidate is trained on the first part of every record and judged by free-run
-    simulation, the way validation will judge it, on the held-out last part (time-series
-    hold-out, never shuffled samples).
+    simulation, the way validation will judge it: on the held-out last part (time-series
+    hold-out, never shuffled samples) and on its own training part, keeping the worse.
     """
     from models.hybrid import Subsystem
 
@@ -501,8 +501,9 @@ def select_gp(data, dt: float, td_s: float, candidates, opts: FitOptions, rng: n
             except ValueError:
                 continue
             sub = Subsystem("gp", None, g.model, g.dt_s)
-            yh = np.concatenate([simulate_subsystem(sub, "gp", u, y, dt) for u, y in hold_part])
-            e = rmse(yh, np.concatenate([y for _, y in hold_part]))
+            # the worse of hold-out and training-part free runs: a candidate must neither
+            # generalise badly nor diverge on the data it was trained on
+            e = max(_free_run_rmse(sub, hold_part, dt), _free_run_rmse(sub, fit_part, dt))
             e = e if math.isfinite(e) else math.inf
             key = f"{1 / g.dt_s:g}Hz_L{lags}"
             scores[key] = e
@@ -517,6 +518,11 @@ def select_gp(data, dt: float, td_s: float, candidates, opts: FitOptions, rng: n
     g = fit_gp(data, dt, lags, td_s, dec, opts.gp_n_max, opts.gp_hyper_subset, opts.gp_sparse_inducing,
                opts.gp_restarts, rng)
     return g, scores
+
+
+def _free_run_rmse(sub: Any, records, dt: float) -> float:
+    yh = np.concatenate([simulate_subsystem(sub, "gp", u, y, dt) for u, y in records])
+    return rmse(yh, np.concatenate([y for _, y in records]))
 
 
 def _describe(m: Fopdt | StaticGain, se: dict[str, float]) -> str:
