@@ -507,7 +507,7 @@ def select_gp(data, dt: float, td_s: float, candidates, opts: FitOptions, rng: n
             e = e if math.isfinite(e) else math.inf
             key = f"{1 / g.dt_s:g}Hz_L{lags}"
             scores[key] = e
-            progress(f"  gp  candidate {key}: hold-out free-run RMSE {e:.4g}")
+            progress(f"  gp  candidate {key}: free-run RMSE {e:.4g} (worse of hold-out, training part)")
             if best is None or e < best[0]:
                 best = (e, g)
     if best is not None:
