@@ -435,7 +435,6 @@ def fit_hybrid(flights: Sequence[Uniform], opts: FitOptions | None = None,
     if len(dts) != 1:
         raise ValueError(f"flights have different sample times {sorted(dts)}; resample them to one rate")
     dt = dts.pop()
-    rng = np.random.default_rng(opts.seed)
     summary = FitSummary()
     subs = {}
     for sub in SUBSYSTEMS:
@@ -456,6 +455,8 @@ def fit_hybrid(flights: Sequence[Uniform], opts: FitOptions | None = None,
         gp, gp_dt = None, dt
         if method in ("gp", "both"):
             td = pm.model.td_s if isinstance(pm.model, Fopdt) else 0.0
+            # one stream per subsystem: a subsystem's GP does not change with which others are fitted
+            rng = np.random.default_rng([opts.seed, SUBSYSTEMS.index(sub)])
             g, scores = select_gp(data, dt, td, opts.gp_candidates.get(sub, ((1, opts.lags),)), opts, rng, progress)
             gp, gp_dt = g.model, g.dt_s
             row["gp"] = {"n_train": g.n_train, "rmse": g.rmse, "fit_pct": g.fit_pct, "delay": g.model.delay,
