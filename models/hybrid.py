@@ -279,7 +279,7 @@ class HybridVehicle:
         self._att = (roll, pitch, yaw)
         self._yaw_rate = yaw_rate
         self._thrust = thrust
-        self._state = self._snapshot((0.0, 0.0, 0.0) if not airborne else self._acc(), (0.0, 0.0, 0.0),
+        self._state = self._snapshot((0.0, 0.0, 0.0) if not airborne else self._acc(), (0.0, 0.0, yaw_rate),
                                      not airborne)
         return self._state
 
