@@ -33,6 +33,7 @@ class Clock:
         self._anchor_wall: float | None = None
         self.overruns = 0  # ticks that started later than one period behind schedule
         self.resyncs = 0
+        self.last_jitter_s = 0.0  # how late the last tick started vs its due time (real time)
 
     @property
     def t_s(self) -> float:
@@ -67,8 +68,10 @@ class Clock:
         debt = due - self._now()
         if debt > 0.0:
             self._sleep(debt)
+            self.last_jitter_s = max(0.0, self._now() - due)
             return 0.0
         late = -debt
+        self.last_jitter_s = late
         if late > self.dt / self.speedup:
             self.overruns += 1
         if late > self.max_lag_s:

@@ -79,7 +79,8 @@ def load_script(path: str | Path, system_id: int) -> list[ScriptEvent]:
 
 
 def _finite_state(s: VehicleState) -> bool:
-    return all(math.isfinite(v) for v in (*s.pos_ned_m, *s.vel_ned_m_s, *s.q_wxyz, *s.omega_frd_rad_s, s.thrust_n))
+    # one NaN/inf anywhere makes the sum non-finite (so does a blow-up past 1e308: also a reset)
+    return math.isfinite(sum(s.pos_ned_m) + sum(s.vel_ned_m_s) + sum(s.q_wxyz) + sum(s.omega_frd_rad_s) + s.thrust_n)
 
 
 class Emulator:
@@ -120,6 +121,7 @@ class Emulator:
         self.last_handler_error = ""
         self.busy_frac = 0.0
         self._stop = threading.Event()
+        self.jitter_s: list[float] | None = None  # set to a list to record each tick's start lateness
         self._rotor_max = float(getattr(getattr(model, "params", None), "rotor_speed_max_rad_s", 1000.0))
 
     # ------------------------------------------------------------------ output
@@ -354,6 +356,8 @@ class Emulator:
                     self.busy_frac = min(1.0, busy / (now - window_start))
                     busy, window_start = 0.0, now
                 self.clock.wait_for_next()
+                if self.jitter_s is not None:
+                    self.jitter_s.append(self.clock.last_jitter_s)
 
     def stop(self) -> None:
         self._stop.set()

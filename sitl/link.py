@@ -61,16 +61,27 @@ def message_name(msg_id: int) -> str | None:
     return cls.msgname if cls is not None else None
 
 
+_CHAR_FIELD_MESSAGES = frozenset(
+    name for name in (getattr(c, "msgname", None) for c in mavlink.mavlink_map.values())
+    if name and "char" in getattr(mavlink, f"MAVLink_{name.lower()}_message").fieldtypes)
+
+
 class Packer:
     """Msg -> wire bytes from (system, component); MAVLink 2 unless asked for 1."""
 
     def __init__(self, system_id: int, component_id: int = 1, mavlink_version: int = 2):
         self._mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
         self._v1 = mavlink_version == 1
+        self._encoders: dict = {}
 
     def pack(self, msg: Msg) -> bytes:
-        fields = {k: (v.encode("ascii", "replace") if isinstance(v, str) else v) for k, v in msg.fields.items()}
-        m = getattr(self._mav, f"{msg.name.lower()}_encode")(**fields)
+        fields = msg.fields
+        if msg.name in _CHAR_FIELD_MESSAGES:  # pymavlink wants bytes for char[] fields
+            fields = {k: (v.encode("ascii", "replace") if isinstance(v, str) else v) for k, v in fields.items()}
+        enc = self._encoders.get(msg.name)
+        if enc is None:
+            enc = self._encoders[msg.name] = getattr(self._mav, f"{msg.name.lower()}_encode")
+        m = enc(**fields)
         return m.pack(self._mav, force_mavlink1=self._v1)
 
 

@@ -61,6 +61,7 @@ class Scheduler:
         self.default_hz = dict(default_hz)
         self._tables: dict[tuple, dict[str, _Entry]] = {}
         self._custom: dict[tuple, set[str]] = {}  # entries a peer set itself (defaults don't touch)
+        self._active: dict[tuple, list] = {}  # per peer: the enabled entries (rebuilt on change)
 
     def interval_ticks(self, hz: float) -> int:
         if not hz > 0.0:
@@ -84,10 +85,12 @@ class Scheduler:
         for peer, t in self._tables.items():
             if name not in self._custom[peer]:
                 t[name] = self._entry(name, hz)
+                self._active.pop(peer, None)
 
     def set_rate(self, peer, name: str, hz: float | None) -> None:
         """hz None = back to the default; 0 = off."""
         t = self.table(peer)
+        self._active.pop(peer, None)
         if hz is None:
             t[name] = self._entry(name, self.default_hz.get(name, 0.0))
             self._custom[peer].discard(name)
@@ -108,11 +111,16 @@ class Scheduler:
         """message name -> peers it is due for at this tick."""
         out: dict[str, list] = {}
         for peer in peers:
-            for name, e in self.table(peer).items():
-                if e.interval_ticks and tick % e.interval_ticks == e.phase:
+            active = self._active.get(peer)
+            if active is None:
+                active = self._active[peer] = [(n, e.interval_ticks, e.phase) for n, e in self.table(peer).items()
+                                               if e.interval_ticks]
+            for name, n, phase in active:
+                if tick % n == phase:
                     out.setdefault(name, []).append(peer)
         return out
 
     def forget(self, peer) -> None:
         self._tables.pop(peer, None)
         self._custom.pop(peer, None)
+        self._active.pop(peer, None)
