@@ -189,10 +189,10 @@ class Emulator:
         enabled = present
         if not v.armed:
             enabled &= ~codec.SENSOR_MOTOR_OUTPUTS
-        health = present
+        health = present | codec.SENSOR_GEOFENCE
         if v.stick_input() is None:
             health &= ~codec.SENSOR_RC_RECEIVER
-        if v.prearm_problems():
+        if v.p["ARMING_CHECK"] and v.prearm_problems():
             health &= ~codec.SENSOR_PREARM_CHECK
         return present, enabled, health
 

@@ -38,6 +38,7 @@ class ParamDef:
 def _behaviour(personality: str) -> list[ParamDef]:
     ap = personality == "ardupilot"
     defs = [
+        ParamDef("ARMING_CHECK", I32, 1, 0, 1, "0 = skip the pre-arm checks (as a force arm does)"),
         ParamDef("SYSID_MYGCS", I16, 255 if ap else 0, 0, 255, "RC override accepted only from this sysid (0 = any)"),
         ParamDef("RCMAP_ROLL", I8, 1, 1, 8, "RC channel of roll"),
         ParamDef("RCMAP_PITCH", I8, 2, 1, 8, "RC channel of pitch"),

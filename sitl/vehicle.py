@@ -222,7 +222,7 @@ class Vehicle:
     def arm(self, force: bool) -> str | None:
         if self.armed:
             return None
-        problems = [] if force else self.prearm_problems()
+        problems = [] if force or not self.p["ARMING_CHECK"] else self.prearm_problems()
         if problems:
             return problems[0]
         self.armed = True

@@ -279,3 +279,25 @@ def test_lockstep_determinism(tmp_path):
     while (m := mlog.recv_match()) is not None:
         types.add(m.get_type())
     assert {"HEARTBEAT", "ATTITUDE", "COMMAND_LONG", "COMMAND_ACK", "SET_POSITION_TARGET_LOCAL_NED"} <= types
+
+
+def test_attitude_target_type_mask_rates_only_and_throttle_ignored():
+    with Running(make_emulator()) as (emu, g):
+        assert g.set_mode(4).result == 0 and g.arm().result == 0
+        g.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 5.0)
+        g.wait("LOCAL_POSITION_NED", lambda m: m.z < -4.8, sim_s=10)
+        z0 = g.pos()[2]
+        # attitude ignored (128), throttle ignored (64): roll at +0.1 rad/s from level, hold height
+        rates = lambda: g.mav.set_attitude_target_send(0, 1, 1, 128 | 64, [1, 0, 0, 0], 0.1, 0.0, 0.0, 0.0)
+        a = g.wait("ATTITUDE", lambda m: m.roll > math.radians(5), sim_s=2, keep=rates)
+        assert abs(a.pitch) < math.radians(2)
+        assert abs(g.pos()[2] - z0) < 0.3
+        # yaw rate not ignored (mask without 4): the body yaw rate is flown
+        yaw = lambda: g.mav.set_attitude_target_send(0, 1, 1, 0b11, [1, 0, 0, 0], 0, 0, 0.5, 0.5)
+        g.wait("ATTITUDE", lambda m: abs(m.yawspeed - 0.5) < 0.05, sim_s=2, keep=yaw)
+        # outside GUIDED attitude targets are ignored
+        g.set_mode(5)
+        before = emu.vehicle.counters.ignored
+        yaw()
+        g.fly_for(0.3)
+        assert emu.vehicle.counters.ignored == before + 1

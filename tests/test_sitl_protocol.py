@@ -354,3 +354,25 @@ def test_telemetry_set_and_rates(ardu):
     assert gps.fix_type == 3 and gps.satellites_visible > 5
     gp = g.last["GLOBAL_POSITION_INT"]
     assert gp.lat == round(emu.home[0] * 1e7) and gp.relative_alt == 0
+
+
+def test_mavlink1_out_option_and_v1_input():
+    with Running(make_emulator(mavlink_version=1)) as (emu, g):
+        hb = g.wait("HEARTBEAT")
+        assert hb.get_msgbuf()[0] == 0xFE  # MAVLink 1 magic
+    with Running(make_emulator()) as (emu, g):
+        assert g.wait("HEARTBEAT").get_msgbuf()[0] == 0xFD  # MAVLink 2 by default
+        mv = mavutil.mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+        pkt = mv.command_long_encode(1, 1, M.MAV_CMD_REQUEST_MESSAGE, 0, 148, 0, 0, 0, 0, 0, 0).pack(mv, force_mavlink1=True)
+        assert pkt[0] == 0xFE
+        g.m.write(pkt)  # a MAVLink 1 request is read and answered
+        assert g.wait("COMMAND_ACK", lambda m: m.command == M.MAV_CMD_REQUEST_MESSAGE).result == 0
+
+
+def test_arming_check_param_disables_checks(ardu):
+    emu, g = ardu
+    g.mav.param_set_send(1, 1, b"ARMING_CHECK", 0, M.MAV_PARAM_TYPE_INT32)
+    g.wait("PARAM_VALUE", lambda m: m.param_id == "ARMING_CHECK")
+    g.mav.rc_channels_override_send(1, 1, 1500, 1500, 1500, 1500, 0, 0, 0, 0)  # throttle mid: would fail
+    g.fly_for(0.2)
+    assert g.arm().result == M.MAV_RESULT_ACCEPTED
