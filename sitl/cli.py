@@ -31,12 +31,14 @@ def _home(text: str) -> Home:
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.description = ("Run a vehicle model as a MAVLink quadrotor on UDP. MAVProxy: "
                      "mavproxy.py --master=udpout:127.0.0.1:14560 ; QGroundControl listens on 14550 and "
-                     "MAVSDK on 14540, both pushed to by default. Flags override the config file.")
+                     "MAVSDK on 14540, both pushed to by default. Flags override the config file "
+                     "(sitl/data/sitl_default.yaml); --list-params shows the parameters.")
+    p.argument_default = argparse.SUPPRESS  # an option not given leaves the config's value
     p.add_argument("--config", help="YAML config (kind sitl_config); default sitl/data/sitl_default.yaml")
     p.add_argument("--model", help="model YAML (physics/hybrid/augmented); 'default' = bundled default model")
     p.add_argument("--rate", type=float, dest="rate_hz", help="physics/control rate [Hz] (default 400)")
     p.add_argument("--speedup", type=float, help="run N times faster than real time (sleep-debt paced)")
-    p.add_argument("--lockstep", action="store_true", default=None,
+    p.add_argument("--lockstep", action="store_true",
                    help="step as fast as the CPU allows; SYSTEM_TIME from a fixed epoch (deterministic)")
     p.add_argument("--duration", type=float, dest="duration_s", help="stop after this much simulated time [s]")
     p.add_argument("--seed", type=int, help="random seed (sensor noise)")
@@ -60,18 +62,21 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def config_from_args(args: argparse.Namespace):
-    cfg = load_config(args.config)
+    a = {k: getattr(args, k, None) for k in ("config", "model", "rate_hz", "speedup", "lockstep", "duration_s",
+                                              "seed", "system_id", "personality", "home", "bind", "target",
+                                              "no_targets", "mavlink1", "log", "params_file", "script", "param")}
+    cfg = load_config(a["config"])
     targets = None
-    if args.no_targets:
+    if a["no_targets"]:
         targets = ()
-    elif args.target:
-        targets = tuple(Endpoint.parse(t, "--target") for t in args.target)
+    elif a["target"]:
+        targets = tuple(Endpoint.parse(t, "--target") for t in a["target"])
     return with_overrides(
-        cfg, model=args.model, rate_hz=args.rate_hz, speedup=args.speedup, lockstep=args.lockstep,
-        duration_s=args.duration_s, seed=args.seed, system_id=args.system_id, personality=args.personality,
-        home=args.home, bind=Endpoint.parse(args.bind, "--bind") if args.bind else None, targets=targets,
-        mavlink_version=1 if args.mavlink1 else None, log=args.log, params_file=args.params_file,
-        script=args.script, params=dict(args.param or []))
+        cfg, model=a["model"], rate_hz=a["rate_hz"], speedup=a["speedup"], lockstep=a["lockstep"],
+        duration_s=a["duration_s"], seed=a["seed"], system_id=a["system_id"], personality=a["personality"],
+        home=a["home"], bind=Endpoint.parse(a["bind"], "--bind") if a["bind"] else None, targets=targets,
+        mavlink_version=1 if a["mavlink1"] else None, log=a["log"], params_file=a["params_file"],
+        script=a["script"], params=dict(a["param"] or []))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -82,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
         cfg = config_from_args(args)
     except SchemaError as e:
         raise CliError(str(e)) from None
-    if args.list_params:
+    if getattr(args, "list_params", False):
         from models.loader import load_model
         from sitl.params import build_store
 
@@ -106,6 +111,6 @@ def run(args: argparse.Namespace) -> int:
         pass
     finally:
         emu.close()
-    if args.json:
+    if getattr(args, "json", False):
         print(json.dumps(emu.summary()))
     return 0
