@@ -105,6 +105,11 @@ def run(args: argparse.Namespace) -> int:
     print(f"sitl: {cfg.personality} quad, sysid {cfg.system_id}, model {emu.model_path}, {cfg.rate_hz:g} Hz, {mode}; "
           f"listening on {emu.link.local_addr[0]}:{emu.link.local_addr[1]}, pushing to "
           f"{', '.join(str(t) for t in cfg.targets) or 'nobody'}", file=sys.stderr)
+    import signal
+    import threading
+
+    if threading.current_thread() is threading.main_thread():  # SIGTERM: stop cleanly, flush the log
+        signal.signal(signal.SIGTERM, lambda *_: emu.stop())
     try:
         emu.run()
     except KeyboardInterrupt:

@@ -110,6 +110,7 @@ class Emulator:
         if cfg.params_file and Path(cfg.params_file).exists():
             for problem in self.params.load(cfg.params_file):
                 self.vehicle.status(codec.MAV_SEVERITY_WARNING, problem)
+        self.vehicle.boot()
         self.log = TlogWriter(cfg.log, overwrite=True) if cfg.log else None
         self.script = load_script(cfg.script, cfg.system_id) if cfg.script else []
         self._script_i = 0

@@ -70,6 +70,9 @@ def _behaviour(personality: str) -> list[ParamDef]:
     ]
     if ap:
         defs += [
+            # ArduCopter boots in STABILIZE (0) behind a radio; with no radio here, GUIDED is the
+            # mode a GCS/API can arm and fly in at once (MAVSDK examples, MAVProxy 'arm throttle')
+            ParamDef("INITIAL_MODE", I8, 4, 0, 20, "mode at boot (ArduCopter mode number)"),
             ParamDef("TKOFF_ALT_M", F, 2.5, 0.5, 100.0, "takeoff altitude when NAV_TAKEOFF gives none"),
             ParamDef("GUID_TIMEOUT", F, 3.0, 0.1, 5.0, "s without an attitude/velocity target -> level+hold"),
             ParamDef("GUID_OPTIONS", I32, 0, 0, 0xFFFF, "bit 3 (8): SET_ATTITUDE_TARGET thrust is thrust, not climb rate"),

@@ -114,6 +114,13 @@ class Vehicle:
         self._last_reject = ""
         params.observers.append(self._param_changed)
 
+    def boot(self) -> None:
+        """Enter the boot mode once the parameters are final (ArduPilot INITIAL_MODE)."""
+        if "INITIAL_MODE" in self.p:
+            mode = self.pers.decode_mode(int(self.p["INITIAL_MODE"]))
+            if mode is not None and mode != Mode.AUTO:
+                self.mode = mode
+
     # ------------------------------------------------------------------ helpers
     def _position_gains(self) -> PositionGains:
         d = PositionGains()

@@ -23,6 +23,13 @@ def ardu():
 
 
 @pytest.fixture
+def ardu_stabilize():
+    """ArduCopter's own boot mode (INITIAL_MODE 0): a stick mode, so RC checks apply."""
+    with Running(make_emulator(params={"INITIAL_MODE": 0})) as pair:
+        yield pair
+
+
+@pytest.fixture
 def px4():
     with Running(make_emulator(personality="px4")) as pair:
         yield pair
@@ -40,8 +47,8 @@ def test_heartbeat_ardupilot(ardu):
     hb = g.wait("HEARTBEAT")
     assert hb.get_srcComponent() == 1 and hb.get_srcSystem() == 1
     assert (hb.type, hb.autopilot, hb.custom_mode, hb.system_status) == (M.MAV_TYPE_QUADROTOR,
-                                                                         M.MAV_AUTOPILOT_ARDUPILOTMEGA, 0,
-                                                                         M.MAV_STATE_STANDBY)
+                                                                         M.MAV_AUTOPILOT_ARDUPILOTMEGA, 4,
+                                                                         M.MAV_STATE_STANDBY)  # INITIAL_MODE GUIDED
     assert hb.base_mode & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED and not hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
     t0 = g.sim_ms
     hb2 = g.wait("HEARTBEAT")
@@ -59,8 +66,8 @@ def test_heartbeat_px4_modes(px4):
     assert g.command(M.MAV_CMD_DO_SET_MODE, 1, 6, 0).result == M.MAV_RESULT_TEMPORARILY_REJECTED
 
 
-def test_arm_disarm_and_refusal(ardu):
-    emu, g = ardu
+def test_arm_disarm_and_refusal(ardu_stabilize):
+    emu, g = ardu_stabilize
     # STABILIZE without RC: refused with a reason
     ack = g.arm()
     assert ack.result == M.MAV_RESULT_FAILED
@@ -96,8 +103,8 @@ def test_takeoff_land_and_disarm_in_air_refused(ardu):
     assert g.pos()[2] == pytest.approx(0.0, abs=0.05)
 
 
-def test_takeoff_refused_when_not_armed_or_not_guided(ardu):
-    emu, g = ardu
+def test_takeoff_refused_when_not_armed_or_not_guided(ardu_stabilize):
+    emu, g = ardu_stabilize
     assert g.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 3.0).result == M.MAV_RESULT_FAILED
     g.arm(force=True)  # STABILIZE
     assert g.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 3.0).result == M.MAV_RESULT_FAILED
@@ -324,8 +331,8 @@ def test_mission_out_of_sequence_item_is_rerequested_and_bad_item_rejected(ardu)
     assert g.wait("MISSION_ACK").type == M.MAV_MISSION_INVALID_PARAM7
 
 
-def test_sys_status_sensors_and_prearm_bit(ardu):
-    emu, g = ardu
+def test_sys_status_sensors_and_prearm_bit(ardu_stabilize):
+    emu, g = ardu_stabilize
     s = g.wait("SYS_STATUS")
     assert s.onboard_control_sensors_present & M.MAV_SYS_STATUS_PREARM_CHECK
     assert not s.onboard_control_sensors_health & M.MAV_SYS_STATUS_PREARM_CHECK  # STABILIZE, no RC
