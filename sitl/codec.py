@@ -166,6 +166,7 @@ class AttitudeTarget(NamedTuple):
     target_system: int = 0
     target_component: int = 0
     time_boot_ms: int = 0
+    thrust_body: tuple[float, float, float] | None = None  # MAVLink extension; absent in older dialects
 
 
 def decode_attitude_target(f: dict[str, Any]) -> AttitudeTarget:
@@ -186,8 +187,12 @@ def decode_attitude_target(f: dict[str, Any]) -> AttitudeTarget:
         _finite("SET_ATTITUDE_TARGET.thrust", thrust)
         if not -1.0 <= thrust <= 1.0:
             raise Reject(f"SET_ATTITUDE_TARGET.thrust {thrust} outside -1..1")
+    tb = f.get("thrust_body")
+    thrust_body = tuple(_f(x) for x in tb) if tb is not None else None
+    if mask & ATT_THRUST_BODY_SET and thrust_body is not None:
+        _finite("SET_ATTITUDE_TARGET.thrust_body", *thrust_body)
     return AttitudeTarget(mask, q, rates, thrust, int(f["target_system"]), int(f["target_component"]),
-                          int(f["time_boot_ms"]))
+                          int(f["time_boot_ms"]), thrust_body)
 
 
 def encode_attitude_target_cmd(v: AttitudeTarget) -> Msg:

@@ -911,8 +911,8 @@ class Vehicle:
             thrust = None
         else:
             th = a.thrust
-            if m & codec.ATT_THRUST_BODY_SET and getattr(a, "thrust_body", None):
-                th = -a.thrust_body[2]  # pragma: no cover (dialect without the field)
+            if m & codec.ATT_THRUST_BODY_SET and a.thrust_body is not None:
+                th = -a.thrust_body[2]  # body FRD: thrust points up = negative z
             thrust = max(0.0, min(1.0, th))
             climb = 0.0
         if thrust is None:

@@ -232,3 +232,21 @@ def test_sticks_release_ignore_timeout_and_range():
     assert s.value(9, 4.0, 3.0) == 1800
     s.apply_override((65535,) * 8 + (65534,), 4.0)  # ch9+: 65534 releases
     assert s.value(9, 4.0, 3.0) is None
+
+
+def test_thrust_body_extension_is_used_when_present():
+    """SET_ATTITUDE_TARGET bit 32: thrust from thrust_body (newer dialects carry the field)."""
+    from sitl.config import SitlConfig
+    from sitl.emulator import Emulator
+
+    emu = Emulator(SitlConfig(bind=Endpoint("127.0.0.1", 0), targets=(), personality="px4"))
+    v = emu.vehicle
+    v.arm(force=True)
+    v.mode = Mode.GUIDED
+    fields = codec.encode_attitude_target_cmd(codec.AttitudeTarget(
+        codec.ATT_THRUST_BODY_SET | 7, (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.1, 1, 1)).fields
+    v.handle(codec.Msg("SET_ATTITUDE_TARGET", {**fields, "thrust_body": [0.0, 0.0, -0.7]}), 255, 190, ("x", 1))
+    assert v.update(0.0, emu.dt).thrust_norm == pytest.approx(0.7)
+    v.handle(codec.Msg("SET_ATTITUDE_TARGET", {**fields, "type_mask": 7}), 255, 190, ("x", 1))
+    assert v.update(0.01, emu.dt).thrust_norm == pytest.approx(0.1)
+    emu.close()
