@@ -199,8 +199,12 @@ class Vehicle:
         if mode == Mode.RTL:
             self._rtl_phase = 0
         if mode in (Mode.GUIDED, Mode.GUIDED_NOGPS) and old not in (Mode.GUIDED, Mode.GUIDED_NOGPS):
-            if not self.landed:
+            if self.pers.name == "px4" and self._setpoint_fresh():
+                pass  # fly the setpoint streamed before the switch (PX4 requires one)
+            elif not self.landed:
                 self.setpoint = Setpoint("position", self.t, self._here_target())
+            else:
+                self.setpoint = None
         if old != mode:
             self.mode_changed = True
             self.status(codec.MAV_SEVERITY_INFO, f"Mode {self.pers.report_mode(mode).value}{reason}")
@@ -842,8 +846,8 @@ class Vehicle:
             yaw = s.euler_rad[2]
             fwd, right = -st.pitch * self.p["LOIT_SPEED_M_S"], st.roll * self.p["LOIT_SPEED_M_S"]
             vn, ve = fwd * math.cos(yaw) - right * math.sin(yaw), fwd * math.sin(yaw) + right * math.cos(yaw)
-            moving = st.roll != 0.0 or st.pitch != 0.0
-            # sticks out: fly the stick velocity; centred: hold where the sticks were released
+            # sticks out: fly the stick velocity; centred: brake to a stop, then hold where it stopped
+            moving = st.roll != 0.0 or st.pitch != 0.0 or math.hypot(*s.vel_ned_m_s[:2]) > 0.3
             pn, pe = (NAN, NAN) if moving else hold.pos_ned_m[:2]
             self.hold = PositionTarget(((n, e) if moving else (pn, pe)) + (pd,), (0.0, 0.0, 0.0), NAN)
             tgt = PositionTarget((pn, pe, NAN if climb else pd), (vn, ve, -climb), NAN, yaw_rate)
