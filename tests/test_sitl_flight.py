@@ -301,3 +301,72 @@ def test_attitude_target_type_mask_rates_only_and_throttle_ignored():
         yaw()
         g.fly_for(0.3)
         assert emu.vehicle.counters.ignored == before + 1
+
+
+class FirstOrderQuad:
+    """A VehicleModel that is not the physics vehicle: first-order attitude and yaw-rate
+    responses, static thrust, point-mass kinematics, no rotors and no to_dict (like an
+    identified model). The emulator must fly it without knowing what it is."""
+
+    MASS_KG, THRUST_MAX_N, TAU_S = 1.2, 25.0, 0.12
+
+    def __init__(self):
+        from models.vehicle import VehicleState
+
+        self._s = VehicleState()
+        self._euler = [0.0, 0.0, 0.0]
+
+    @property
+    def hover_thrust_norm(self) -> float:
+        from models.vehicle import GRAVITY_M_S2
+
+        return self.MASS_KG * GRAVITY_M_S2 / self.THRUST_MAX_N
+
+    @property
+    def state(self):
+        return self._s
+
+    def reset(self, initial_state=None):
+        from models.vehicle import VehicleState
+
+        self._s = initial_state or VehicleState()
+        self._euler = list(self._s.euler_rad)
+        return self._s
+
+    def step(self, cmd, dt):
+        from models.vehicle import GRAVITY_M_S2
+
+        a = dt / self.TAU_S
+        r, p, y = self._euler
+        w_yaw = self._s.omega_frd_rad_s[2] + a * (cmd.yaw_rate_ref_rad_s - self._s.omega_frd_rad_s[2])
+        r, p, y = r + a * (cmd.roll_ref_rad - r), p + a * (cmd.pitch_ref_rad - p), y + w_yaw * dt
+        self._euler = [r, p, frames.wrap_pi(y)]
+        q = frames.quat_from_euler(*self._euler)
+        thrust = self.THRUST_MAX_N * min(max(cmd.thrust_norm, 0.0), 1.0)
+        f = frames.quat_rotate(q, (0.0, 0.0, -thrust / self.MASS_KG))
+        acc = [f[0], f[1], f[2] + GRAVITY_M_S2]
+        vel = [v + ai * dt for v, ai in zip(self._s.vel_ned_m_s, acc)]
+        pos = [x + v * dt for x, v in zip(self._s.pos_ned_m, vel)]
+        on_ground = pos[2] >= 0.0 and thrust <= self.MASS_KG * GRAVITY_M_S2
+        if pos[2] >= 0.0:
+            pos[2], vel = 0.0, [0.0, 0.0, min(vel[2], 0.0)] if on_ground else [vel[0], vel[1], min(vel[2], 0.0)]
+            acc = [0.0, 0.0, 0.0] if on_ground else acc
+        self._s = self._s._replace(pos_ned_m=tuple(pos), vel_ned_m_s=tuple(vel), acc_ned_m_s2=tuple(acc), q_wxyz=q,
+                                   omega_frd_rad_s=(0.0, 0.0, w_yaw), thrust_n=thrust, on_ground=on_ground,
+                                   specific_force_frd_m_s2=frames.quat_rotate_inv(q, (acc[0], acc[1], acc[2] - GRAVITY_M_S2)))
+        return self._s
+
+
+def test_any_vehicle_model_flies_the_mission():
+    cfg = SitlConfig(bind=Endpoint("127.0.0.1", 0), targets=(), speedup=12.0)
+    emu = Emulator(cfg, model=FirstOrderQuad())
+    assert not any(n.startswith("M_") for n in emu.params.names)  # no model parameters to offer
+    th = emu.start_thread()
+    try:
+        r = mission_box.fly_box(f"udpout:127.0.0.1:{emu.link.local_addr[1]}", alt_m=5.0, side_m=8.0, hold_s=1.0)
+    finally:
+        emu.stop()
+        th.join(10)
+        emu.close()
+    assert max(r["errors_m"]) < 0.5 and r["disarmed"]
+    assert emu.handler_errors == 0

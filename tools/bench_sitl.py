@@ -198,9 +198,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--lockstep-seconds", type=float, default=30.0, help="simulated seconds of the lockstep run")
     ap.add_argument("--flood-rate", type=float, default=5000.0, help="flood packets per second")
     ap.add_argument("--trials", type=int, default=10, help="latency trials")
+    ap.add_argument("--model", action="append", default=[], metavar="PATH",
+                    help="also bench this model file (repeatable)")
     a = ap.parse_args(argv)
-    out: dict = {"rate_hz": RATE_HZ, "models": {}}
-    for name, path in models().items():
+    out: dict = {"rate_hz": RATE_HZ, "cpus": os.cpu_count(), "loadavg_before": list(os.getloadavg()), "models": {}}
+    todo = models()
+    todo.update({Path(p).stem: Path(p) for p in a.model})
+    for name, path in todo.items():
         print(f"[{name}] lockstep ...", file=sys.stderr)
         bare = bare_speed(path, 10.0)
         ls = lockstep_speed(path, a.lockstep_seconds)
@@ -220,6 +224,9 @@ def main(argv: list[str] | None = None) -> int:
     floors = {n: {"lockstep_ge_20x": r["lockstep"]["speedup"] >= 20.0, "jitter_p99_le_2ms": r["jitter"]["p99_ms"] <= 2.0}
               for n, r in out["models"].items()}
     out["floors_met"] = floors
+    out["loadavg_after"] = list(os.getloadavg())
+    print(f"load average before/after: {out['loadavg_before'][0]:.1f} / {out['loadavg_after'][0]:.1f} "
+          f"on {out['cpus']} CPUs (other jobs share this machine)")
     print(json.dumps(out))
     return 0
 
