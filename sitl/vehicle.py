@@ -1000,7 +1000,8 @@ class Vehicle:
                 a.target = PositionTarget((n, e, d), (0.0, 0.0, 0.0), yaw)
         tgt = a.target
         assert tgt is not None
-        if item.command == mission.MAV_CMD_NAV_LAND and a.phase_land:
+        lands = item.command in (mission.MAV_CMD_NAV_LAND, mission.MAV_CMD_NAV_RETURN_TO_LAUNCH)
+        if lands and a.phase_land:
             a.landing = True
             if self.landed:
                 return PilotCommand()
@@ -1016,9 +1017,9 @@ class Vehicle:
             reached = err < radius
         if reached and a.arrived_t is None:
             a.arrived_t = self.t
-            if item.command != mission.MAV_CMD_NAV_LAND:
+            if not lands:
                 self.send(codec.mission_item_reached(seq), None)
-        if item.command == mission.MAV_CMD_NAV_LAND:
+        if lands:  # over the land point (RTL: over home at the return altitude): descend
             if reached or math.hypot(s.pos_ned_m[0] - tgt.pos_ned_m[0], s.pos_ned_m[1] - tgt.pos_ned_m[1]) < radius:
                 a.phase_land = True
             return self._fly(tgt, dt)

@@ -370,3 +370,50 @@ def test_any_vehicle_model_flies_the_mission():
         emu.close()
     assert max(r["errors_m"]) < 0.5 and r["disarmed"]
     assert emu.handler_errors == 0
+
+
+def test_auto_items_takeoff_loiter_time_land_at_location_and_rtl():
+    """AUTO in-process (lockstep, no client): every nav item kind the executor flies."""
+    from sitl import codec
+    from sitl.codec import MissionItem
+    from sitl.personality import Mode
+
+    emu = Emulator(SitlConfig(bind=Endpoint("127.0.0.1", 0), targets=(), lockstep=True, personality="px4",
+                              params={"RTL_ALT_M": 6.0}))
+    v = emu.vehicle
+    home = emu.home
+    lat, lon, _ = frames.ned_to_geodetic((6.0, -4.0, 0.0), home)
+    rel = codec.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+    v.mission.items = [
+        MissionItem(0, rel, 22, (0, 0, 0, NAN), 0, 0, 4.0),                                  # takeoff 4 m
+        MissionItem(1, codec.MAV_FRAME_LOCAL_NED, 19, (3.0, 0, 0, NAN), 30000, 0, -4.0),     # loiter 3 s at N 3 m
+        MissionItem(2, rel, 16, (0, 0, 0, NAN), int(round(lat * 1e7)), int(round(lon * 1e7)), 5.0),
+        MissionItem(3, rel, 20, (0, 0, 0, 0), 0, 0, 0.0),                                    # RTL
+    ]
+    v.mission.version += 1
+    assert v.arm(force=False) is None and v.set_mode(Mode.AUTO) is None
+    seen_loiter = []
+    for _ in range(int(60 * 400)):
+        emu.step()
+        if v.mission.current == 1 and v._auto.arrived_t is not None:
+            seen_loiter.append(emu.clock.t_s)
+        if not v.armed:
+            break
+    assert seen_loiter and seen_loiter[-1] - seen_loiter[0] >= 2.9  # held ~3 s at the loiter item
+    assert not v.armed and math.hypot(*v.state.pos_ned_m[:2]) < 0.5  # RTL brought it home and landed
+    emu.close()
+
+    # land item at a location
+    emu = Emulator(SitlConfig(bind=Endpoint("127.0.0.1", 0), targets=(), lockstep=True))
+    v = emu.vehicle
+    v.mission.items = [MissionItem(0, rel, 16, (0, 0, 0, 0), 0, 0, 0.0),  # ArduPilot: item 0 = home
+                       MissionItem(1, rel, 22, (0, 0, 0, NAN), 0, 0, 3.0),
+                       MissionItem(2, rel, 21, (0, 0, 0, NAN), int(round(lat * 1e7)), int(round(lon * 1e7)), 0.0)]
+    v.mission.version += 1
+    assert v.set_mode(Mode.GUIDED) is None and v.arm(False) is None and v.set_mode(Mode.AUTO) is None
+    for _ in range(int(60 * 400)):
+        emu.step()
+        if not v.armed:
+            break
+    assert not v.armed and math.dist(v.state.pos_ned_m[:2], (6.0, -4.0)) < 0.5 and v.state.pos_ned_m[2] == 0.0
+    emu.close()
