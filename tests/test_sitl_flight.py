@@ -190,7 +190,7 @@ def test_position_and_velocity_targets():
         g.wait("LOCAL_POSITION_NED", lambda m: m.z < -3.8, sim_s=10)
         vel = lambda: g.mav.set_position_target_local_ned_send(0, 1, 1, M.MAV_FRAME_LOCAL_NED, 0b110111000111,
                                                                0, 0, 0, 1.0, -0.5, 0, 0, 0, 0, 0, 0)
-        m = g.wait("LOCAL_POSITION_NED", lambda m: abs(m.vx - 1.0) < 0.1 and abs(m.vy + 0.5) < 0.1, sim_s=4, keep=vel)
+        g.wait("LOCAL_POSITION_NED", lambda m: abs(m.vx - 1.0) < 0.1 and abs(m.vy + 0.5) < 0.1, sim_s=4, keep=vel)
         g.fly_for(4.0)  # velocity target times out (GUID_TIMEOUT) -> stop and hold
         assert math.hypot(g.last["LOCAL_POSITION_NED"].vx, g.last["LOCAL_POSITION_NED"].vy) < 0.2
         x, y, z = g.pos()
@@ -210,7 +210,6 @@ def test_position_and_velocity_targets():
 
 def test_gcs_heartbeat_loss_failsafe_lands():
     with Running(make_emulator(params={"FS_GCS_ACT": 2, "FS_GCS_TIMEOUT": 2.0})) as (emu, g):
-        hb = lambda: g.heartbeat() if g.sim_ms % 1000 < 100 else None
         assert g.set_mode(4).result == 0 and g.arm().result == 0
         g.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 4.0)
         g.wait("LOCAL_POSITION_NED", lambda m: m.z < -3.8, sim_s=10, keep=g.heartbeat)

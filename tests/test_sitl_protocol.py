@@ -51,7 +51,7 @@ def test_heartbeat_ardupilot(ardu):
                                                                          M.MAV_STATE_STANDBY)  # INITIAL_MODE GUIDED
     assert hb.base_mode & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED and not hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
     t0 = g.sim_ms
-    hb2 = g.wait("HEARTBEAT")
+    g.wait("HEARTBEAT")
     assert 0.9 <= (g.sim_ms - t0) / 1000 <= 1.1  # 1 Hz
 
 
@@ -99,7 +99,7 @@ def test_takeoff_land_and_disarm_in_air_refused(ardu):
     assert g.command(M.MAV_CMD_NAV_LAND, NAN, NAN, NAN, NAN, NAN, NAN, NAN).result == M.MAV_RESULT_ACCEPTED
     assert g.wait("HEARTBEAT", lambda m: m.custom_mode == 9, sim_s=1.5)
     g.wait("EXTENDED_SYS_STATE", lambda m: m.landed_state == M.MAV_LANDED_STATE_LANDING, sim_s=2)
-    hb = g.wait("HEARTBEAT", lambda m: not m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED, sim_s=15)
+    g.wait("HEARTBEAT", lambda m: not m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED, sim_s=15)
     assert g.pos()[2] == pytest.approx(0.0, abs=0.05)
 
 
