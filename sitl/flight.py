@@ -26,7 +26,7 @@ TAKEOFF_DONE_M = 0.3  # within this of the takeoff altitude counts as reached
 
 @dataclass
 class Setpoint:
-    kind: str  # "position" | "velocity" | "attitude"
+    kind: str  # "position" | "velocity" | "attitude" | "level" (attitude-target loss: level, hold height)
     t: float
     target: PositionTarget | None = None
     att: codec.AttitudeTarget | None = None
