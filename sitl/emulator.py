@@ -8,6 +8,7 @@ with the same seed and script produces the same bytes.
 
 from __future__ import annotations
 
+import gc
 import math
 import threading
 import time
@@ -346,6 +347,7 @@ class Emulator:
         end_tick = self.clock.tick + int(round(dur * self.cfg.rate_hz)) if dur > 0 else None
         busy = 0.0
         window_start = time.perf_counter()
+        gc.freeze()  # the long-lived objects built so far never need scanning: shorter GC pauses
         self.clock.start()
         while not self._stop.is_set() and (end_tick is None or self.clock.tick < end_tick):
             t0 = time.perf_counter()

@@ -8,8 +8,10 @@
    --flood-rate packets/s (valid and garbage): lateness of each tick's start vs its due time,
    p50 / p99 / max (floor p99 <= 2 ms).
 3. Command-to-telemetry latency, emulator as a separate `python -m sitl` process at real
-   time: RC override roll stick sent -> first ATTITUDE_TARGET showing the new reference
-   (pipeline), and -> first ATTITUDE with roll > 1 deg (pipeline + vehicle dynamics).
+   time (ALT_HOLD hover): RC override roll stick sent -> first ATTITUDE_TARGET showing the
+   new reference (the pipeline: UDP, one tick, telemetry; ATTITUDE_TARGET every tick), and
+   -> first ATTITUDE with roll > 1 deg (pipeline + vehicle dynamics + ATTITUDE's period),
+   with ATTITUDE at its default 50 Hz and at 400 Hz.
 
 Each runs on the physics model and, when models/data/hybrid_default.yaml exists, on the
 hybrid model. Table, then one JSON line with every figure.
@@ -130,15 +132,18 @@ def jitter(model_path: Path, seconds: float, flood_rate: float) -> dict:
             "ticks": int(j.size), "flood_datagrams": rx, "overruns": emu.clock.overruns}
 
 
-def latency(model_path: Path, trials: int) -> dict:
+def latency(model_path: Path, trials: int, att_hz: float) -> dict:
     from pymavlink import mavutil
 
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.bind(("127.0.0.1", 0))
     port = s.getsockname()[1]
     s.close()
+    # ATTITUDE_TARGET every tick: it shows the new reference as soon as the input is read
     proc = subprocess.Popen([sys.executable, "-m", "sitl", "--model", str(model_path), "--bind", f"127.0.0.1:{port}",
-                             "--no-targets"], cwd=ROOT, stderr=subprocess.DEVNULL)
+                             "--no-targets", "--param", "SR_ATGT_HZ=400", "--param", f"SR_ATT_HZ={att_hz:g}"],
+                            cwd=ROOT, stderr=subprocess.DEVNULL)
+    rng = np.random.default_rng(0)
     M = mavutil.mavlink
     try:
         g = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255, source_component=190)
@@ -169,7 +174,7 @@ def latency(model_path: Path, trials: int) -> dict:
             g.recv_match(blocking=True, timeout=0.05)
         pipeline, physical = [], []
         for _ in range(trials):
-            t_end = time.monotonic() + 1.5
+            t_end = time.monotonic() + 1.5 + rng.uniform(0.0, 0.1)  # random phase vs the telemetry
             while time.monotonic() < t_end:  # settle level
                 rc(1500)
                 g.recv_match(blocking=True, timeout=0.05)
@@ -188,7 +193,8 @@ def latency(model_path: Path, trials: int) -> dict:
         proc.wait(10)
     p, q = np.array(pipeline) * 1e3, np.array(physical) * 1e3
     return {"to_attitude_target_p50_ms": float(np.median(p)), "to_attitude_target_max_ms": float(p.max()),
-            "to_attitude_p50_ms": float(np.median(q)), "to_attitude_max_ms": float(q.max()), "trials": trials}
+            "to_attitude_p50_ms": float(np.median(q)), "to_attitude_max_ms": float(q.max()), "trials": trials,
+            "attitude_hz": att_hz}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -210,16 +216,18 @@ def main(argv: list[str] | None = None) -> int:
         print(f"[{name}] jitter {a.seconds:g} s under a {a.flood_rate:g}/s flood ...", file=sys.stderr)
         jt = jitter(path, a.seconds, a.flood_rate)
         print(f"[{name}] latency ...", file=sys.stderr)
-        lat = latency(path, a.trials)
+        lat = latency(path, a.trials, 50.0)
+        lat_fast = latency(path, a.trials, 400.0)
         out["models"][name] = {"lockstep": {**ls, "bare_model_speedup": bare, "emulator_vs_bare": ls["speedup"] / bare},
-                               "jitter": jt, "latency": lat}
+                               "jitter": jt, "latency": lat, "latency_attitude_400hz": lat_fast}
     print(f"{'model':<8} {'lockstep x':>10} {'bare x':>8} {'ratio':>6} {'msgs/s':>7} | {'jit p50':>7} {'p99':>6} "
-          f"{'max':>6} ms | {'cmd->ATT_TGT':>12} {'cmd->ATT':>9} ms")
+          f"{'max':>6} ms | {'cmd->ATT_TGT':>12} {'->ATT@50Hz':>10} {'->ATT@400Hz':>11} ms (p50)")
     for name, r in out["models"].items():
-        ls, jt, lat = r["lockstep"], r["jitter"], r["latency"]
+        ls, jt, lat, lf = r["lockstep"], r["jitter"], r["latency"], r["latency_attitude_400hz"]
         print(f"{name:<8} {ls['speedup']:>10.1f} {ls['bare_model_speedup']:>8.1f} {ls['emulator_vs_bare']:>6.2f} "
               f"{ls['telemetry_msgs_per_sim_s']:>7.0f} | {jt['p50_ms']:>7.3f} {jt['p99_ms']:>6.3f} {jt['max_ms']:>6.2f}"
-              f"    | {lat['to_attitude_target_p50_ms']:>12.1f} {lat['to_attitude_p50_ms']:>9.1f}")
+              f"    | {lat['to_attitude_target_p50_ms']:>12.1f} {lat['to_attitude_p50_ms']:>10.1f} "
+              f"{lf['to_attitude_p50_ms']:>11.1f}")
     floors = {n: {"lockstep_ge_20x": r["lockstep"]["speedup"] >= 20.0, "jitter_p99_le_2ms": r["jitter"]["p99_ms"] <= 2.0}
               for n, r in out["models"].items()}
     out["floors_met"] = floors
