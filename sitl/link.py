@@ -181,9 +181,10 @@ class UdpLink:
             p = self._parsers[peer] = Parser(self.stats)
         return p
 
-    def poll(self, max_datagrams: int = 512) -> list[Inbound]:
-        """Everything that has arrived, without blocking (bounded so a flood cannot starve
-        the physics loop; the rest waits in the socket buffer for the next tick)."""
+    def poll(self, max_datagrams: int = 64) -> list[Inbound]:
+        """What has arrived, without blocking. Bounded (64 a tick = 25 600/s at 400 Hz, far
+        above any real client; ~1.5 ms of parsing) so a flood cannot stall a tick; the rest
+        waits in the socket buffer for the next ticks."""
         out: list[Inbound] = []
         for _ in range(max_datagrams):
             try:
