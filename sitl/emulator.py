@@ -124,6 +124,7 @@ class Emulator:
         self.busy_frac = 0.0
         self._stop = threading.Event()
         self.jitter_s: list[float] | None = None  # set to a list to record each tick's start lateness
+        self._telemetry = {n: getattr(self, f"_tm_{n.lower()}") for n in telemetry.STREAM_NAMES}
         self._rotor_max = float(getattr(getattr(model, "params", None), "rotor_speed_max_rad_s", 1000.0))
 
     # ------------------------------------------------------------------ output
@@ -224,68 +225,86 @@ class Emulator:
         return total, st.rx_bad_crc, framing, c.wrong_target, c.invalid
 
     def build(self, name: str) -> Msg:
-        v, s, clk = self.vehicle, self.vehicle.state, self.clock
-        ms, us = clk.time_ms, clk.time_us
-        if name == "HEARTBEAT":
-            status = codec.MAV_STATE_CRITICAL if (v.rc_failsafe or v.gcs_failsafe or v.target_failsafe) and v.armed \
-                else codec.MAV_STATE_ACTIVE if v.armed else codec.MAV_STATE_STANDBY
-            return codec.heartbeat(self.pers.autopilot, self.pers.base_mode(v.mode, v.armed),
-                                   self.pers.custom_mode(v.mode), status)
-        if name == "ATTITUDE":
-            return codec.attitude(ms, s)
-        if name == "ATTITUDE_QUATERNION":
-            return codec.attitude_quaternion(ms, s)
-        if name == "LOCAL_POSITION_NED":
-            return codec.local_position_ned(ms, s)
-        if name == "GLOBAL_POSITION_INT":
-            return codec.global_position_int(ms, s, self.home)
-        if name == "GPS_RAW_INT":
-            sd = self.cfg.noise.gps_m
-            off = tuple(self.rng.normal(0.0, sd, 3)) if sd > 0 else (0.0, 0.0, 0.0)
-            return codec.gps_raw_int(us, s, self.home, off)
-        if name == "HIGHRES_IMU":
-            n = self.cfg.noise
-            g = tuple(self.rng.normal(0.0, n.gyro_rad_s, 3)) if n.gyro_rad_s > 0 else (0.0, 0.0, 0.0)
-            a = tuple(self.rng.normal(0.0, n.accel_m_s2, 3)) if n.accel_m_s2 > 0 else (0.0, 0.0, 0.0)
-            return codec.highres_imu(us, s, self._alt_amsl(s), g, a)
-        if name == "VFR_HUD":
-            return codec.vfr_hud(s, self._alt_amsl(s), int(round(self._throttle() * 100)))
-        if name == "ATTITUDE_TARGET":
-            c = v.cmd
-            q = frames.quat_from_euler(c.roll_ref_rad, c.pitch_ref_rad, s.euler_rad[2])
-            return codec.attitude_target(ms, codec.ATT_IGNORE_ROLL_RATE | codec.ATT_IGNORE_PITCH_RATE, q,
-                                         (0.0, 0.0, c.yaw_rate_ref_rad_s), c.thrust_norm)
-        if name == "RC_CHANNELS":
-            pwm = v.sticks.pwm_all(v.t, v.p["RC_OVERRIDE_TIME"], 8)
-            return codec.rc_channels(ms, pwm if any(pwm) else [], 255)
-        if name == "SERVO_OUTPUT_RAW":
-            return codec.servo_output_raw(us, self._servo_pwm(s))
-        if name == "BATTERY_STATUS":
-            cap, cells = v.p["BATT_CAPACITY"], int(v.p["BATT_CELLS"])
-            return codec.battery_status(battery.voltage_v(self.battery, cap, cells), self.battery.current_a,
-                                        self.battery.consumed_mah, int(100 * battery.remaining_frac(self.battery, cap)),
-                                        cells)
-        if name == "HOME_POSITION":
-            return codec.home_position(self.home, us)
-        if name == "EXTENDED_SYS_STATE":
-            return codec.extended_sys_state(self._landed_state())
-        if name == "SYSTEM_TIME":
-            return codec.system_time(int(self.epoch_unix_s * 1e6) + us, ms)
-        if name == "TIMESYNC":
-            return codec.timesync(0, us * 1000)
-        if name == "MISSION_CURRENT":
-            return codec.mission_current(v.mission.current, len(v.mission.items))
-        if name == "SYS_STATUS":
-            present, enabled, health = self._sensors()
-            st = self.link.stats
-            errors = self.rejects()
-            seen = st.rx_packets + errors[0]
-            drop = int(10000 * errors[0] / seen) if seen else 0
-            cap, cells = v.p["BATT_CAPACITY"], int(v.p["BATT_CELLS"])
-            return codec.sys_status(present, enabled, health, int(1000 * self.busy_frac),
-                                    battery.voltage_v(self.battery, cap, cells), self.battery.current_a,
-                                    int(100 * battery.remaining_frac(self.battery, cap)), drop, errors)
-        raise KeyError(name)
+        """The telemetry message `name` for the current state (KeyError if not telemetry)."""
+        clk = self.clock
+        return self._telemetry[name](self.vehicle, self.vehicle.state, clk.time_ms, clk.time_us)
+
+    def _tm_heartbeat(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
+        status = codec.MAV_STATE_CRITICAL if (v.rc_failsafe or v.gcs_failsafe or v.target_failsafe) and v.armed \
+            else codec.MAV_STATE_ACTIVE if v.armed else codec.MAV_STATE_STANDBY
+        return codec.heartbeat(self.pers.autopilot, self.pers.base_mode(v.mode, v.armed),
+                               self.pers.custom_mode(v.mode), status)
+
+    def _tm_attitude(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
+        return codec.attitude(ms, s)
+
+    def _tm_attitude_quaternion(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
+        return codec.attitude_quaternion(ms, s)
+
+    def _tm_local_position_ned(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
+        return codec.local_position_ned(ms, s)
+
+    def _tm_global_position_int(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
+        return codec.global_position_int(ms, s, self.home)
+
+    def _tm_gps_raw_int(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
+        sd = self.cfg.noise.gps_m
+        off = tuple(self.rng.normal(0.0, sd, 3)) if sd > 0 else (0.0, 0.0, 0.0)
+        return codec.gps_raw_int(us, s, self.home, off)
+
+    def _tm_highres_imu(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
+        n = self.cfg.noise
+        g = tuple(self.rng.normal(0.0, n.gyro_rad_s, 3)) if n.gyro_rad_s > 0 else (0.0, 0.0, 0.0)
+        a = tuple(self.rng.normal(0.0, n.accel_m_s2, 3)) if n.accel_m_s2 > 0 else (0.0, 0.0, 0.0)
+        return codec.highres_imu(us, s, self._alt_amsl(s), g, a)
+
+    def _tm_vfr_hud(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
+        return codec.vfr_hud(s, self._alt_amsl(s), int(round(self._throttle() * 100)))
+
+    def _tm_attitude_target(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
+        c = v.cmd
+        q = frames.quat_from_euler(c.roll_ref_rad, c.pitch_ref_rad, s.euler_rad[2])
+        return codec.attitude_target(ms, codec.ATT_IGNORE_ROLL_RATE | codec.ATT_IGNORE_PITCH_RATE, q,
+                                     (0.0, 0.0, c.yaw_rate_ref_rad_s), c.thrust_norm)
+
+    def _tm_rc_channels(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
+        pwm = v.sticks.pwm_all(v.t, v.p["RC_OVERRIDE_TIME"], 8)
+        return codec.rc_channels(ms, pwm if any(pwm) else [], 255)
+
+    def _tm_servo_output_raw(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
+        return codec.servo_output_raw(us, self._servo_pwm(s))
+
+    def _tm_battery_status(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
+        cap, cells = v.p["BATT_CAPACITY"], int(v.p["BATT_CELLS"])
+        return codec.battery_status(battery.voltage_v(self.battery, cap, cells), self.battery.current_a,
+                                    self.battery.consumed_mah, int(100 * battery.remaining_frac(self.battery, cap)),
+                                    cells)
+
+    def _tm_home_position(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
+        return codec.home_position(self.home, us)
+
+    def _tm_extended_sys_state(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
+        return codec.extended_sys_state(self._landed_state())
+
+    def _tm_system_time(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
+        return codec.system_time(int(self.epoch_unix_s * 1e6) + us, ms)
+
+    def _tm_timesync(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
+        return codec.timesync(0, us * 1000)
+
+    def _tm_mission_current(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
+        return codec.mission_current(v.mission.current, len(v.mission.items))
+
+    def _tm_sys_status(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
+        present, enabled, health = self._sensors()
+        st = self.link.stats
+        errors = self.rejects()
+        seen = st.rx_packets + errors[0]
+        drop = int(10000 * errors[0] / seen) if seen else 0
+        cap, cells = v.p["BATT_CAPACITY"], int(v.p["BATT_CELLS"])
+        return codec.sys_status(present, enabled, health, int(1000 * self.busy_frac),
+                                battery.voltage_v(self.battery, cap, cells), self.battery.current_a,
+                                int(100 * battery.remaining_frac(self.battery, cap)), drop, errors)
 
     # ------------------------------------------------------------------ loop
     def _inject_script(self, t: float) -> None:
