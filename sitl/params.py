@@ -95,10 +95,22 @@ def target_timeout_param(personality: str) -> str:
     return "GUID_TIMEOUT" if personality == "ardupilot" else "COM_OF_LOSS_T"
 
 
+_GENERIC_KEYS = frozenset({"params", "subsystems", "pm"})  # containers that add no meaning to a name
+
+
 def model_param_names(doc: dict[str, Any]) -> dict[str, tuple[str, ...]]:
     """Short parameter names for every scalar number in a model dict: 'M_' + the dotted
-    path's words cut to 4 letters (the top-level 'params' mapping dropped), <= 16 chars."""
+    path's words (container keys like 'params' dropped), each cut to 4 letters, or 3 or 2
+    when that is needed to fit PARAM_VALUE's 16 characters; clashes get a digit."""
     out: dict[str, tuple[str, ...]] = {}
+
+    def name_for(path: tuple[str, ...]) -> str:
+        words = [w for part in path if part not in _GENERIC_KEYS for w in part.split("_") if w]
+        for width in (4, 3, 2):
+            name = ("M_" + "_".join(w[:width] for w in words)).upper()
+            if len(name) <= 16:
+                return name
+        return name[:16]
 
     def walk(node: Any, path: tuple[str, ...]) -> None:
         if isinstance(node, dict):
@@ -107,9 +119,8 @@ def model_param_names(doc: dict[str, Any]) -> dict[str, tuple[str, ...]]:
                     continue
                 walk(v, path + (str(k),))
         elif isinstance(node, (int, float)) and not isinstance(node, bool):
-            words = [w[:4] for part in path if part != "params" for w in part.split("_") if w]
-            name = ("M_" + "_".join(words)).upper()[:16]
-            base, n = name, 1
+            name = base = name_for(path)
+            n = 1
             while name in out:
                 n += 1
                 name = base[: 16 - len(str(n))] + str(n)
