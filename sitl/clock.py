@@ -23,6 +23,7 @@ class Clock:
             raise ValueError("Clock: rate_hz and speedup must be > 0")
         self.rate_hz = float(rate_hz)
         self.dt = 1.0 / self.rate_hz
+        self._int_rate = int(self.rate_hz) if self.rate_hz.is_integer() else 0
         self.speedup = float(speedup)
         self.lockstep = bool(lockstep)
         self._now = now_fn
@@ -41,8 +42,10 @@ class Clock:
 
     @property
     def time_us(self) -> int:
-        return (self.tick * 1_000_000) // int(round(self.rate_hz)) if float(self.rate_hz).is_integer() \
-            else int(round(self.t_s * 1e6))
+        # integer arithmetic when the rate is a whole number of Hz: exact for any run length
+        if self._int_rate:
+            return (self.tick * 1_000_000) // self._int_rate
+        return int(round(self.t_s * 1e6))
 
     @property
     def time_ms(self) -> int:
