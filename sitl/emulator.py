@@ -97,6 +97,8 @@ class Emulator:
         self.clock = Clock(cfg.rate_hz, cfg.speedup, cfg.lockstep)
         self.dt = self.clock.dt
         self.rng = np.random.default_rng(cfg.seed)
+        self._noise: list[float] = []
+        self._noise_i = 0
         self.link = link or UdpLink(cfg.bind.addr, tuple(t.addr for t in cfg.targets), cfg.system_id, 1,
                                     cfg.mavlink_version, cfg.max_peers)
         self.sched = telemetry.Scheduler(cfg.rate_hz, {n: self.params[telemetry.rate_param(n)]
@@ -247,16 +249,25 @@ class Emulator:
     def _tm_global_position_int(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
         return codec.global_position_int(ms, s, self.home)
 
+    def _normal3(self, sd: float) -> tuple[float, float, float]:
+        """Three N(0, sd) draws from the seeded generator, taken from pre-drawn blocks (one
+        numpy call per 1024 draws instead of per message; the sequence is the seed's)."""
+        if sd <= 0.0:
+            return (0.0, 0.0, 0.0)
+        if self._noise_i + 3 > len(self._noise):
+            self._noise = self.rng.standard_normal(3072).tolist()
+            self._noise_i = 0
+        i = self._noise_i
+        self._noise_i = i + 3
+        z = self._noise
+        return (sd * z[i], sd * z[i + 1], sd * z[i + 2])
+
     def _tm_gps_raw_int(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
-        sd = self.cfg.noise.gps_m
-        off = tuple(self.rng.normal(0.0, sd, 3)) if sd > 0 else (0.0, 0.0, 0.0)
-        return codec.gps_raw_int(us, s, self.home, off)
+        return codec.gps_raw_int(us, s, self.home, self._normal3(self.cfg.noise.gps_m))
 
     def _tm_highres_imu(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
         n = self.cfg.noise
-        g = tuple(self.rng.normal(0.0, n.gyro_rad_s, 3)) if n.gyro_rad_s > 0 else (0.0, 0.0, 0.0)
-        a = tuple(self.rng.normal(0.0, n.accel_m_s2, 3)) if n.accel_m_s2 > 0 else (0.0, 0.0, 0.0)
-        return codec.highres_imu(us, s, self._alt_amsl(s), g, a)
+        return codec.highres_imu(us, s, self._alt_amsl(s), self._normal3(n.gyro_rad_s), self._normal3(n.accel_m_s2))
 
     def _tm_vfr_hud(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
         return codec.vfr_hud(s, self._alt_amsl(s), int(round(self._throttle() * 100)))
