@@ -57,6 +57,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--script", help="timed input messages (YAML kind sitl_script) injected as if received")
     p.add_argument("--param", action="append", type=_param, metavar="NAME=VALUE",
                    help="set a parameter at start, e.g. SR_ATT_HZ=100, RC_OVERRIDE_TIME=1 (repeatable)")
+    p.add_argument("--rt-priority", type=int, metavar="N",
+                   help="Linux: run the loop with SCHED_FIFO priority N (1-99; needs CAP_SYS_NICE) so other "
+                        "processes cannot delay ticks; the loop sleeps between ticks, so it leaves the CPU free")
     p.add_argument("--list-params", action="store_true", help="print the parameter table and exit")
     p.add_argument("--json", action="store_true", help="on exit, print a JSON summary of the run")
 
@@ -77,6 +80,23 @@ def config_from_args(args: argparse.Namespace):
         home=a["home"], bind=Endpoint.parse(a["bind"], "--bind") if a["bind"] else None, targets=targets,
         mavlink_version=1 if a["mavlink1"] else None, log=a["log"], params_file=a["params_file"],
         script=a["script"], params=dict(a["param"] or []))
+
+
+def set_realtime_priority(priority: int) -> None:
+    """SCHED_FIFO for this process (0 = back to the normal scheduler)."""
+    import os
+
+    from ground.cli import CliError
+
+    if not hasattr(os, "sched_setscheduler"):
+        raise CliError("--rt-priority needs Linux")
+    try:
+        if priority <= 0:
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+        else:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(min(priority, 99)))
+    except PermissionError:
+        raise CliError("--rt-priority needs CAP_SYS_NICE (e.g. root, or setcap on the python binary)") from None
 
 
 def run(args: argparse.Namespace) -> int:
@@ -107,6 +127,10 @@ def run(args: argparse.Namespace) -> int:
           f"{', '.join(str(t) for t in cfg.targets) or 'nobody'}", file=sys.stderr)
     import signal
     import threading
+
+    prio = getattr(args, "rt_priority", None)
+    if prio is not None:
+        set_realtime_priority(prio)
 
     if threading.current_thread() is threading.main_thread():  # SIGTERM: stop cleanly, flush the log
         signal.signal(signal.SIGTERM, lambda *_: emu.stop())

@@ -18,6 +18,7 @@ hybrid model. Table, then one JSON line with every figure.
 
     python tools/bench_sitl.py                 # full: 60 s of jitter per model
     python tools/bench_sitl.py --seconds 10    # shorter jitter runs
+    python tools/bench_sitl.py --rt-priority 10   # also jitter with SCHED_FIFO (needs CAP_SYS_NICE)
 """
 
 from __future__ import annotations
@@ -112,7 +113,7 @@ def _flooder(port: int, rate: float, seconds: float) -> None:
         time.sleep(0.001)
 
 
-def jitter(model_path: Path, seconds: float, flood_rate: float) -> dict:
+def jitter(model_path: Path, seconds: float, flood_rate: float, rt_priority: int = 0) -> dict:
     peer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     peer.bind(("127.0.0.1", 0))
     cfg = SitlConfig(model=str(model_path), bind=Endpoint("127.0.0.1", 0),
@@ -120,9 +121,17 @@ def jitter(model_path: Path, seconds: float, flood_rate: float) -> dict:
     emu = Emulator(cfg)
     hover(emu)
     fl = mp.get_context("spawn").Process(target=_flooder, args=(emu.link.local_addr[1], flood_rate, seconds + 1.0))
-    fl.start()
+    fl.start()  # before raising our priority: the flooder must stay an ordinary process
     emu.jitter_s = []
-    emu.run(seconds)
+    if rt_priority:
+        from sitl.cli import set_realtime_priority
+
+        set_realtime_priority(rt_priority)
+    try:
+        emu.run(seconds)
+    finally:
+        if rt_priority:
+            set_realtime_priority(0)
     fl.join(10)
     j = np.array(emu.jitter_s[int(RATE_HZ):]) * 1e3  # skip the first second (start-up)
     rx = emu.link.stats.rx_datagrams
@@ -203,6 +212,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--lockstep-seconds", type=float, default=30.0, help="simulated seconds of the lockstep run")
     ap.add_argument("--flood-rate", type=float, default=5000.0, help="flood packets per second")
     ap.add_argument("--trials", type=int, default=10, help="latency trials")
+    ap.add_argument("--rt-priority", type=int, default=0, metavar="N",
+                    help="also measure jitter with SCHED_FIFO priority N (Linux, needs CAP_SYS_NICE)")
     ap.add_argument("--model", action="append", default=[], metavar="PATH",
                     help="also bench this model file (repeatable)")
     a = ap.parse_args(argv)
@@ -215,11 +226,16 @@ def main(argv: list[str] | None = None) -> int:
         ls = lockstep_speed(path, a.lockstep_seconds)
         print(f"[{name}] jitter {a.seconds:g} s under a {a.flood_rate:g}/s flood ...", file=sys.stderr)
         jt = jitter(path, a.seconds, a.flood_rate)
+        if a.rt_priority:
+            print(f"[{name}] jitter again at SCHED_FIFO {a.rt_priority} ...", file=sys.stderr)
+            jt_rt = jitter(path, a.seconds, a.flood_rate, a.rt_priority)
         print(f"[{name}] latency ...", file=sys.stderr)
         lat = latency(path, a.trials, 50.0)
         lat_fast = latency(path, a.trials, 400.0)
         out["models"][name] = {"lockstep": {**ls, "bare_model_speedup": bare, "emulator_vs_bare": ls["speedup"] / bare},
                                "jitter": jt, "latency": lat, "latency_attitude_400hz": lat_fast}
+        if a.rt_priority:
+            out["models"][name]["jitter_rt_priority"] = {**jt_rt, "priority": a.rt_priority}
     print(f"{'model':<8} {'lockstep x':>10} {'bare x':>8} {'ratio':>6} {'msgs/s':>7} | {'jit p50':>7} {'p99':>6} "
           f"{'max':>6} ms | {'cmd->ATT_TGT':>12} {'->ATT@50Hz':>10} {'->ATT@400Hz':>11} ms (p50)")
     for name, r in out["models"].items():
@@ -228,7 +244,13 @@ def main(argv: list[str] | None = None) -> int:
               f"{ls['telemetry_msgs_per_sim_s']:>7.0f} | {jt['p50_ms']:>7.3f} {jt['p99_ms']:>6.3f} {jt['max_ms']:>6.2f}"
               f"    | {lat['to_attitude_target_p50_ms']:>12.1f} {lat['to_attitude_p50_ms']:>10.1f} "
               f"{lf['to_attitude_p50_ms']:>11.1f}")
-    floors = {n: {"lockstep_ge_20x": r["lockstep"]["speedup"] >= 20.0, "jitter_p99_le_2ms": r["jitter"]["p99_ms"] <= 2.0}
+    for name, r in out["models"].items():
+        if "jitter_rt_priority" in r:
+            j = r["jitter_rt_priority"]
+            print(f"{name:<8} jitter at SCHED_FIFO {j['priority']}: p50 {j['p50_ms']:.3f}  p99 {j['p99_ms']:.3f}  "
+                  f"max {j['max_ms']:.2f} ms")
+    floors = {n: {"lockstep_ge_20x": r["lockstep"]["speedup"] >= 20.0, "jitter_p99_le_2ms": r["jitter"]["p99_ms"] <= 2.0,
+                  **({"jitter_rt_p99_le_2ms": r["jitter_rt_priority"]["p99_ms"] <= 2.0} if "jitter_rt_priority" in r else {})}
               for n, r in out["models"].items()}
     out["floors_met"] = floors
     out["loadavg_after"] = list(os.getloadavg())
