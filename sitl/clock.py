@@ -23,6 +23,7 @@ class Clock:
             raise ValueError("Clock: rate_hz and speedup must be > 0")
         self.rate_hz = float(rate_hz)
         self.dt = 1.0 / self.rate_hz
+        self._int_rate = int(self.rate_hz) if self.rate_hz.is_integer() else 0
         self.speedup = float(speedup)
         self.lockstep = bool(lockstep)
         self._now = now_fn
@@ -33,6 +34,7 @@ class Clock:
         self._anchor_wall: float | None = None
         self.overruns = 0  # ticks that started later than one period behind schedule
         self.resyncs = 0
+        self.last_jitter_s = 0.0  # how late the last tick started vs its due time (real time)
 
     @property
     def t_s(self) -> float:
@@ -40,8 +42,10 @@ class Clock:
 
     @property
     def time_us(self) -> int:
-        return (self.tick * 1_000_000) // int(round(self.rate_hz)) if float(self.rate_hz).is_integer() \
-            else int(round(self.t_s * 1e6))
+        # integer arithmetic when the rate is a whole number of Hz: exact for any run length
+        if self._int_rate:
+            return (self.tick * 1_000_000) // self._int_rate
+        return int(round(self.t_s * 1e6))
 
     @property
     def time_ms(self) -> int:
@@ -67,8 +71,10 @@ class Clock:
         debt = due - self._now()
         if debt > 0.0:
             self._sleep(debt)
+            self.last_jitter_s = max(0.0, self._now() - due)
             return 0.0
         late = -debt
+        self.last_jitter_s = late
         if late > self.dt / self.speedup:
             self.overruns += 1
         if late > self.max_lag_s:

@@ -8,6 +8,7 @@ with the same seed and script produces the same bytes.
 
 from __future__ import annotations
 
+import gc
 import math
 import threading
 import time
@@ -79,7 +80,8 @@ def load_script(path: str | Path, system_id: int) -> list[ScriptEvent]:
 
 
 def _finite_state(s: VehicleState) -> bool:
-    return all(math.isfinite(v) for v in (*s.pos_ned_m, *s.vel_ned_m_s, *s.q_wxyz, *s.omega_frd_rad_s, s.thrust_n))
+    # one NaN/inf anywhere makes the sum non-finite (so does a blow-up past 1e308: also a reset)
+    return math.isfinite(sum(s.pos_ned_m) + sum(s.vel_ned_m_s) + sum(s.q_wxyz) + sum(s.omega_frd_rad_s) + s.thrust_n)
 
 
 class Emulator:
@@ -95,6 +97,8 @@ class Emulator:
         self.clock = Clock(cfg.rate_hz, cfg.speedup, cfg.lockstep)
         self.dt = self.clock.dt
         self.rng = np.random.default_rng(cfg.seed)
+        self._noise: list[float] = []
+        self._noise_i = 0
         self.link = link or UdpLink(cfg.bind.addr, tuple(t.addr for t in cfg.targets), cfg.system_id, 1,
                                     cfg.mavlink_version, cfg.max_peers)
         self.sched = telemetry.Scheduler(cfg.rate_hz, {n: self.params[telemetry.rate_param(n)]
@@ -109,6 +113,7 @@ class Emulator:
         if cfg.params_file and Path(cfg.params_file).exists():
             for problem in self.params.load(cfg.params_file):
                 self.vehicle.status(codec.MAV_SEVERITY_WARNING, problem)
+        self.vehicle.boot()
         self.log = TlogWriter(cfg.log, overwrite=True) if cfg.log else None
         self.script = load_script(cfg.script, cfg.system_id) if cfg.script else []
         self._script_i = 0
@@ -120,6 +125,8 @@ class Emulator:
         self.last_handler_error = ""
         self.busy_frac = 0.0
         self._stop = threading.Event()
+        self.jitter_s: list[float] | None = None  # set to a list to record each tick's start lateness
+        self._telemetry = {n: getattr(self, f"_tm_{n.lower()}") for n in telemetry.STREAM_NAMES}
         self._rotor_max = float(getattr(getattr(model, "params", None), "rotor_speed_max_rad_s", 1000.0))
 
     # ------------------------------------------------------------------ output
@@ -187,10 +194,10 @@ class Emulator:
         enabled = present
         if not v.armed:
             enabled &= ~codec.SENSOR_MOTOR_OUTPUTS
-        health = present
+        health = present | codec.SENSOR_GEOFENCE
         if v.stick_input() is None:
             health &= ~codec.SENSOR_RC_RECEIVER
-        if v.prearm_problems():
+        if v.p["ARMING_CHECK"] and v.prearm_problems():
             health &= ~codec.SENSOR_PREARM_CHECK
         return present, enabled, health
 
@@ -220,68 +227,95 @@ class Emulator:
         return total, st.rx_bad_crc, framing, c.wrong_target, c.invalid
 
     def build(self, name: str) -> Msg:
-        v, s, clk = self.vehicle, self.vehicle.state, self.clock
-        ms, us = clk.time_ms, clk.time_us
-        if name == "HEARTBEAT":
-            status = codec.MAV_STATE_CRITICAL if (v.rc_failsafe or v.gcs_failsafe or v.target_failsafe) and v.armed \
-                else codec.MAV_STATE_ACTIVE if v.armed else codec.MAV_STATE_STANDBY
-            return codec.heartbeat(self.pers.autopilot, self.pers.base_mode(v.mode, v.armed),
-                                   self.pers.custom_mode(v.mode), status)
-        if name == "ATTITUDE":
-            return codec.attitude(ms, s)
-        if name == "ATTITUDE_QUATERNION":
-            return codec.attitude_quaternion(ms, s)
-        if name == "LOCAL_POSITION_NED":
-            return codec.local_position_ned(ms, s)
-        if name == "GLOBAL_POSITION_INT":
-            return codec.global_position_int(ms, s, self.home)
-        if name == "GPS_RAW_INT":
-            sd = self.cfg.noise.gps_m
-            off = tuple(self.rng.normal(0.0, sd, 3)) if sd > 0 else (0.0, 0.0, 0.0)
-            return codec.gps_raw_int(us, s, self.home, off)
-        if name == "HIGHRES_IMU":
-            n = self.cfg.noise
-            g = tuple(self.rng.normal(0.0, n.gyro_rad_s, 3)) if n.gyro_rad_s > 0 else (0.0, 0.0, 0.0)
-            a = tuple(self.rng.normal(0.0, n.accel_m_s2, 3)) if n.accel_m_s2 > 0 else (0.0, 0.0, 0.0)
-            return codec.highres_imu(us, s, self._alt_amsl(s), g, a)
-        if name == "VFR_HUD":
-            return codec.vfr_hud(s, self._alt_amsl(s), int(round(self._throttle() * 100)))
-        if name == "ATTITUDE_TARGET":
-            c = v.cmd
-            q = frames.quat_from_euler(c.roll_ref_rad, c.pitch_ref_rad, s.euler_rad[2])
-            return codec.attitude_target(ms, codec.ATT_IGNORE_ROLL_RATE | codec.ATT_IGNORE_PITCH_RATE, q,
-                                         (0.0, 0.0, c.yaw_rate_ref_rad_s), c.thrust_norm)
-        if name == "RC_CHANNELS":
-            pwm = v.sticks.pwm_all(v.t, v.p["RC_OVERRIDE_TIME"], 8)
-            return codec.rc_channels(ms, pwm if any(pwm) else [], 255)
-        if name == "SERVO_OUTPUT_RAW":
-            return codec.servo_output_raw(us, self._servo_pwm(s))
-        if name == "BATTERY_STATUS":
-            cap, cells = v.p["BATT_CAPACITY"], int(v.p["BATT_CELLS"])
-            return codec.battery_status(battery.voltage_v(self.battery, cap, cells), self.battery.current_a,
-                                        self.battery.consumed_mah, int(100 * battery.remaining_frac(self.battery, cap)),
-                                        cells)
-        if name == "HOME_POSITION":
-            return codec.home_position(self.home, us)
-        if name == "EXTENDED_SYS_STATE":
-            return codec.extended_sys_state(self._landed_state())
-        if name == "SYSTEM_TIME":
-            return codec.system_time(int(self.epoch_unix_s * 1e6) + us, ms)
-        if name == "TIMESYNC":
-            return codec.timesync(0, us * 1000)
-        if name == "MISSION_CURRENT":
-            return codec.mission_current(v.mission.current, len(v.mission.items))
-        if name == "SYS_STATUS":
-            present, enabled, health = self._sensors()
-            st = self.link.stats
-            errors = self.rejects()
-            seen = st.rx_packets + errors[0]
-            drop = int(10000 * errors[0] / seen) if seen else 0
-            cap, cells = v.p["BATT_CAPACITY"], int(v.p["BATT_CELLS"])
-            return codec.sys_status(present, enabled, health, int(1000 * self.busy_frac),
-                                    battery.voltage_v(self.battery, cap, cells), self.battery.current_a,
-                                    int(100 * battery.remaining_frac(self.battery, cap)), drop, errors)
-        raise KeyError(name)
+        """The telemetry message `name` for the current state (KeyError if not telemetry)."""
+        clk = self.clock
+        return self._telemetry[name](self.vehicle, self.vehicle.state, clk.time_ms, clk.time_us)
+
+    def _tm_heartbeat(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
+        status = codec.MAV_STATE_CRITICAL if (v.rc_failsafe or v.gcs_failsafe or v.target_failsafe) and v.armed \
+            else codec.MAV_STATE_ACTIVE if v.armed else codec.MAV_STATE_STANDBY
+        return codec.heartbeat(self.pers.autopilot, self.pers.base_mode(v.mode, v.armed),
+                               self.pers.custom_mode(v.mode), status)
+
+    def _tm_attitude(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
+        return codec.attitude(ms, s)
+
+    def _tm_attitude_quaternion(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
+        return codec.attitude_quaternion(ms, s)
+
+    def _tm_local_position_ned(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
+        return codec.local_position_ned(ms, s)
+
+    def _tm_global_position_int(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
+        return codec.global_position_int(ms, s, self.home)
+
+    def _normal3(self, sd: float) -> tuple[float, float, float]:
+        """Three N(0, sd) draws from the seeded generator, taken from pre-drawn blocks (one
+        numpy call per 1024 draws instead of per message; the sequence is the seed's)."""
+        if sd <= 0.0:
+            return (0.0, 0.0, 0.0)
+        if self._noise_i + 3 > len(self._noise):
+            self._noise = self.rng.standard_normal(3072).tolist()
+            self._noise_i = 0
+        i = self._noise_i
+        self._noise_i = i + 3
+        z = self._noise
+        return (sd * z[i], sd * z[i + 1], sd * z[i + 2])
+
+    def _tm_gps_raw_int(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
+        return codec.gps_raw_int(us, s, self.home, self._normal3(self.cfg.noise.gps_m))
+
+    def _tm_highres_imu(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
+        n = self.cfg.noise
+        return codec.highres_imu(us, s, self._alt_amsl(s), self._normal3(n.gyro_rad_s), self._normal3(n.accel_m_s2))
+
+    def _tm_vfr_hud(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
+        return codec.vfr_hud(s, self._alt_amsl(s), int(round(self._throttle() * 100)))
+
+    def _tm_attitude_target(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
+        c = v.cmd
+        q = frames.quat_from_euler(c.roll_ref_rad, c.pitch_ref_rad, s.euler_rad[2])
+        return codec.attitude_target(ms, codec.ATT_IGNORE_ROLL_RATE | codec.ATT_IGNORE_PITCH_RATE, q,
+                                     (0.0, 0.0, c.yaw_rate_ref_rad_s), c.thrust_norm)
+
+    def _tm_rc_channels(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
+        pwm = v.sticks.pwm_all(v.t, v.p["RC_OVERRIDE_TIME"], 8)
+        return codec.rc_channels(ms, pwm if any(pwm) else [], 255)
+
+    def _tm_servo_output_raw(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
+        return codec.servo_output_raw(us, self._servo_pwm(s))
+
+    def _tm_battery_status(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
+        cap, cells = v.p["BATT_CAPACITY"], int(v.p["BATT_CELLS"])
+        return codec.battery_status(battery.voltage_v(self.battery, cap, cells), self.battery.current_a,
+                                    self.battery.consumed_mah, int(100 * battery.remaining_frac(self.battery, cap)),
+                                    cells)
+
+    def _tm_home_position(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
+        return codec.home_position(self.home, us)
+
+    def _tm_extended_sys_state(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
+        return codec.extended_sys_state(self._landed_state())
+
+    def _tm_system_time(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
+        return codec.system_time(int(self.epoch_unix_s * 1e6) + us, ms)
+
+    def _tm_timesync(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
+        return codec.timesync(0, us * 1000)
+
+    def _tm_mission_current(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
+        return codec.mission_current(v.mission.current, len(v.mission.items))
+
+    def _tm_sys_status(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
+        present, enabled, health = self._sensors()
+        st = self.link.stats
+        errors = self.rejects()
+        seen = st.rx_packets + errors[0]
+        drop = int(10000 * errors[0] / seen) if seen else 0
+        cap, cells = v.p["BATT_CAPACITY"], int(v.p["BATT_CELLS"])
+        return codec.sys_status(present, enabled, health, int(1000 * self.busy_frac),
+                                battery.voltage_v(self.battery, cap, cells), self.battery.current_a,
+                                int(100 * battery.remaining_frac(self.battery, cap)), drop, errors)
 
     # ------------------------------------------------------------------ loop
     def _inject_script(self, t: float) -> None:
@@ -343,6 +377,7 @@ class Emulator:
         end_tick = self.clock.tick + int(round(dur * self.cfg.rate_hz)) if dur > 0 else None
         busy = 0.0
         window_start = time.perf_counter()
+        gc.freeze()  # the long-lived objects built so far never need scanning: shorter GC pauses
         self.clock.start()
         while not self._stop.is_set() and (end_tick is None or self.clock.tick < end_tick):
             t0 = time.perf_counter()
@@ -354,6 +389,8 @@ class Emulator:
                     self.busy_frac = min(1.0, busy / (now - window_start))
                     busy, window_start = 0.0, now
                 self.clock.wait_for_next()
+                if self.jitter_s is not None:
+                    self.jitter_s.append(self.clock.last_jitter_s)
 
     def stop(self) -> None:
         self._stop.set()

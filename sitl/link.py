@@ -61,16 +61,27 @@ def message_name(msg_id: int) -> str | None:
     return cls.msgname if cls is not None else None
 
 
+_CHAR_FIELD_MESSAGES = frozenset(
+    name for name in (getattr(c, "msgname", None) for c in mavlink.mavlink_map.values())
+    if name and "char" in getattr(mavlink, f"MAVLink_{name.lower()}_message").fieldtypes)
+
+
 class Packer:
     """Msg -> wire bytes from (system, component); MAVLink 2 unless asked for 1."""
 
     def __init__(self, system_id: int, component_id: int = 1, mavlink_version: int = 2):
         self._mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
         self._v1 = mavlink_version == 1
+        self._encoders: dict = {}
 
     def pack(self, msg: Msg) -> bytes:
-        fields = {k: (v.encode("ascii", "replace") if isinstance(v, str) else v) for k, v in msg.fields.items()}
-        m = getattr(self._mav, f"{msg.name.lower()}_encode")(**fields)
+        fields = msg.fields
+        if msg.name in _CHAR_FIELD_MESSAGES:  # pymavlink wants bytes for char[] fields
+            fields = {k: (v.encode("ascii", "replace") if isinstance(v, str) else v) for k, v in fields.items()}
+        enc = self._encoders.get(msg.name)
+        if enc is None:
+            enc = self._encoders[msg.name] = getattr(self._mav, f"{msg.name.lower()}_encode")
+        m = enc(**fields)
         return m.pack(self._mav, force_mavlink1=self._v1)
 
 
@@ -170,9 +181,10 @@ class UdpLink:
             p = self._parsers[peer] = Parser(self.stats)
         return p
 
-    def poll(self, max_datagrams: int = 512) -> list[Inbound]:
-        """Everything that has arrived, without blocking (bounded so a flood cannot starve
-        the physics loop; the rest waits in the socket buffer for the next tick)."""
+    def poll(self, max_datagrams: int = 64) -> list[Inbound]:
+        """What has arrived, without blocking. Bounded (64 a tick = 25 600/s at 400 Hz, far
+        above any real client; ~1.5 ms of parsing) so a flood cannot stall a tick; the rest
+        waits in the socket buffer for the next ticks."""
         out: list[Inbound] = []
         for _ in range(max_datagrams):
             try:

@@ -1,4 +1,6 @@
-"""The autopilot: arming, modes, failsafes, input arbitration, commands, parameters.
+"""The autopilot: arming, modes, failsafes, input arbitration, parameters, mission I/O.
+
+Commands live in sitl/commands.py and the flight modes in sitl/flight.py (mixins).
 
 It talks to the outside through `send(msg, peer)` (peer None = every peer) and decoded
 messages; it never sees sockets or pymavlink. Each tick the emulator calls
@@ -28,30 +30,13 @@ from models.pid import PidGains
 from models.position import PositionController, PositionGains, PositionTarget
 from models.vehicle import PilotCommand, VehicleModel, VehicleState
 from sitl import codec, mission, params as P
-from sitl.codec import Command, Msg, Reject
+from sitl.codec import Msg, Reject
+from sitl.commands import Commands
+from sitl.flight import LANDED_SETTLE_S, FlightModes, Setpoint, _AutoState
 from sitl.personality import STICK_MODES, Mode, Personality
-from sitl.sticks import StickInput, Sticks
+from sitl.sticks import Sticks
 
 NAN = float("nan")
-FORCE_MAGIC = 21196
-
-MAV_CMD_NAV_RETURN_TO_LAUNCH = 20
-MAV_CMD_NAV_LAND = 21
-MAV_CMD_NAV_TAKEOFF = 22
-MAV_CMD_DO_SET_MODE = 176
-MAV_CMD_DO_REPOSITION = 192
-MAV_CMD_DO_SET_MISSION_CURRENT = 224
-MAV_CMD_PREFLIGHT_STORAGE = 245
-MAV_CMD_MISSION_START = 300
-MAV_CMD_COMPONENT_ARM_DISARM = 400
-MAV_CMD_GET_HOME_POSITION = 410
-MAV_CMD_GET_MESSAGE_INTERVAL = 510
-MAV_CMD_SET_MESSAGE_INTERVAL = 511
-MAV_CMD_REQUEST_MESSAGE = 512
-MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES = 520
-
-LANDED_SETTLE_S = 0.3
-TAKEOFF_DONE_M = 0.3  # within this of the takeoff altitude counts as reached
 
 
 @dataclass
@@ -62,15 +47,8 @@ class Counters:
     unsupported: int = 0  # messages we do not handle
 
 
-@dataclass
-class Setpoint:
-    kind: str  # "position" | "velocity" | "attitude"
-    t: float
-    target: PositionTarget | None = None
-    att: codec.AttitudeTarget | None = None
 
-
-class Vehicle:
+class Vehicle(FlightModes, Commands):
     def __init__(self, personality: Personality, model: VehicleModel, params: P.ParamStore,
                  model_params: dict[str, tuple[str, ...]], home: frames.Vec3, system_id: int,
                  send: Callable[[Msg, Any], None], on_message_interval: Callable[..., int],
@@ -113,6 +91,13 @@ class Vehicle:
         self.param_queue: list[tuple[Any, list[str]]] = []  # PARAM_REQUEST_LIST replies, paced
         self._last_reject = ""
         params.observers.append(self._param_changed)
+
+    def boot(self) -> None:
+        """Enter the boot mode once the parameters are final (ArduPilot INITIAL_MODE)."""
+        if "INITIAL_MODE" in self.p:
+            mode = self.pers.decode_mode(int(self.p["INITIAL_MODE"]))
+            if mode is not None and mode != Mode.AUTO:
+                self.mode = mode
 
     # ------------------------------------------------------------------ helpers
     def _position_gains(self) -> PositionGains:
@@ -192,8 +177,12 @@ class Vehicle:
         if mode == Mode.RTL:
             self._rtl_phase = 0
         if mode in (Mode.GUIDED, Mode.GUIDED_NOGPS) and old not in (Mode.GUIDED, Mode.GUIDED_NOGPS):
-            if not self.landed:
+            if self.pers.name == "px4" and self._setpoint_fresh():
+                pass  # fly the setpoint streamed before the switch (PX4 requires one)
+            elif not self.landed:
                 self.setpoint = Setpoint("position", self.t, self._here_target())
+            else:
+                self.setpoint = None
         if old != mode:
             self.mode_changed = True
             self.status(codec.MAV_SEVERITY_INFO, f"Mode {self.pers.report_mode(mode).value}{reason}")
@@ -222,7 +211,7 @@ class Vehicle:
     def arm(self, force: bool) -> str | None:
         if self.armed:
             return None
-        problems = [] if force else self.prearm_problems()
+        problems = [] if force or not self.p["ARMING_CHECK"] else self.prearm_problems()
         if problems:
             return problems[0]
         self.armed = True
@@ -383,199 +372,6 @@ class Vehicle:
         if why:
             self.status(codec.MAV_SEVERITY_WARNING, why)
 
-    def _on_command_long(self, f, s, c, peer) -> None:
-        self._command(codec.decode_command_long(f), s, c, peer)
-
-    def _on_command_int(self, f, s, c, peer) -> None:
-        self._command(codec.decode_command_int(f), s, c, peer)
-
-    def _command(self, cmd: Command, s: int, c: int, peer) -> None:
-        if not self._for_us(cmd.target_system, cmd.target_component):
-            return
-        handler = _COMMANDS.get(cmd.command)
-        if handler is None:
-            result = codec.MAV_RESULT_UNSUPPORTED
-        else:
-            try:
-                result = handler(self, cmd, s, c, peer)
-            except Reject as e:
-                self.counters.invalid += 1
-                self.status(codec.MAV_SEVERITY_WARNING, str(e))
-                result = codec.MAV_RESULT_DENIED
-        self.send(codec.command_ack(cmd.command, result, s, c), peer)
-
-    # -- commands (return MAV_RESULT) ------------------------------------------
-    def _cmd_arm(self, cmd: Command, s, c, peer) -> int:
-        p1, p2 = cmd.params[0], cmd.param(2, 0.0)
-        if p1 not in (0.0, 1.0):
-            raise Reject(f"ARM_DISARM: param1 must be 0 or 1, got {p1}")
-        force = p2 == FORCE_MAGIC
-        why = self.arm(force) if p1 == 1.0 else self.disarm(force)
-        if why:
-            self.status(codec.MAV_SEVERITY_CRITICAL, ("PreArm: " if p1 == 1.0 else "Disarm: ") + why)
-            return self.pers.arm_refused_result
-        return codec.MAV_RESULT_ACCEPTED
-
-    def _cmd_takeoff(self, cmd: Command, s, c, peer) -> int:
-        z = cmd.param(7)
-        if z != z:
-            alt = self.takeoff_alt_m()
-        elif self.pers.name == "px4" or (cmd.is_int and cmd.frame in (codec.MAV_FRAME_GLOBAL, codec.MAV_FRAME_GLOBAL_INT)):
-            alt = z - self.home[2]  # PX4 takes AMSL
-        else:
-            alt = z
-        if not math.isfinite(alt) or not 0.2 <= alt <= 1000.0:
-            raise Reject(f"NAV_TAKEOFF: altitude {alt:g} m out of range")
-        if not self.armed:
-            self.status(codec.MAV_SEVERITY_WARNING, "Takeoff: not armed")
-            return codec.MAV_RESULT_FAILED
-        if self.pers.name == "px4":
-            self.p.values["MIS_TAKEOFF_ALT"] = alt
-            why = self.set_mode(Mode.TAKEOFF)
-            return codec.MAV_RESULT_FAILED if why else codec.MAV_RESULT_ACCEPTED
-        if self.mode != Mode.GUIDED or not self.landed:
-            self.status(codec.MAV_SEVERITY_WARNING, "Takeoff: needs GUIDED and landed")
-            return codec.MAV_RESULT_FAILED
-        n, e, _ = self.state.pos_ned_m
-        self.setpoint = Setpoint("position", self.t, PositionTarget((n, e, -alt), (0.0, 0.0, 0.0), self.state.euler_rad[2]))
-        self.flying_intent = True
-        return codec.MAV_RESULT_ACCEPTED
-
-    def _cmd_land(self, cmd: Command, s, c, peer) -> int:
-        if not self.armed:
-            return codec.MAV_RESULT_FAILED
-        self.set_mode(Mode.LAND)
-        return codec.MAV_RESULT_ACCEPTED
-
-    def _cmd_rtl(self, cmd: Command, s, c, peer) -> int:
-        if not self.armed:
-            return codec.MAV_RESULT_FAILED
-        self.set_mode(Mode.RTL)
-        return codec.MAV_RESULT_ACCEPTED
-
-    def _cmd_set_mode(self, cmd: Command, s, c, peer) -> int:
-        base, custom = cmd.params[0], cmd.params[1]
-        if not (math.isfinite(base) and math.isfinite(custom)) or not int(base) & codec.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-            raise Reject("DO_SET_MODE: needs base_mode with CUSTOM_MODE_ENABLED and a custom mode")
-        sub = cmd.param(3)
-        if self.pers.name == "px4" and int(custom) < 256:
-            mode = self.pers.decode_mode(int(custom), int(sub) if sub == sub else 0)
-        else:
-            mode = self.pers.decode_mode(int(custom))
-        if mode is None:
-            self.status(codec.MAV_SEVERITY_WARNING, f"Unknown mode {custom:g}")
-            return codec.MAV_RESULT_FAILED
-        why = self.set_mode(mode)
-        if why:
-            self.status(codec.MAV_SEVERITY_WARNING, why)
-            return codec.MAV_RESULT_FAILED if self.pers.name == "ardupilot" else codec.MAV_RESULT_TEMPORARILY_REJECTED
-        return codec.MAV_RESULT_ACCEPTED
-
-    def _cmd_reposition(self, cmd: Command, s, c, peer) -> int:
-        if not self.armed or self.landed:
-            self.status(codec.MAV_SEVERITY_WARNING, "Reposition: not flying")
-            return codec.MAV_RESULT_FAILED
-        here = self.state.pos_ned_m
-        lat, lon = cmd.params[4], cmd.params[5]
-        if cmd.is_int:
-            lat, lon = lat / 1e7, lon / 1e7
-            relative = cmd.frame in (codec.MAV_FRAME_GLOBAL_RELATIVE_ALT, codec.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
-            if cmd.frame not in codec.GLOBAL_FRAMES:
-                raise Reject(f"DO_REPOSITION: unsupported frame {cmd.frame}")
-            if cmd.params[4] == 0 and cmd.params[5] == 0:
-                lat = lon = NAN
-        else:
-            relative = self.pers.name == "ardupilot"
-        alt = cmd.param(7)
-        n, e, d = here
-        if math.isfinite(lat) and math.isfinite(lon):
-            if not (-90 <= lat <= 90 and -180 <= lon <= 180):
-                raise Reject("DO_REPOSITION: latitude/longitude out of range")
-            n, e, _ = frames.geodetic_to_ned(lat, lon, self.home[2], self.home)
-            if math.hypot(n - here[0], e - here[1]) > 50_000.0:
-                raise Reject("DO_REPOSITION: target further than 50 km")
-        if math.isfinite(alt):
-            d = -alt if relative else -(alt - self.home[2])
-        yaw_deg = cmd.param(4)
-        yaw = math.radians(yaw_deg) if math.isfinite(yaw_deg) else self.state.euler_rad[2]
-        target = PositionTarget((n, e, min(d, -0.5)), (0.0, 0.0, 0.0), yaw)
-        if self.pers.name == "px4":
-            self.set_mode(Mode.HOLD)
-            self.hold = target
-            return codec.MAV_RESULT_ACCEPTED
-        if self.mode != Mode.GUIDED:
-            if int(cmd.param(2, 0.0)) & 1:  # MAV_DO_REPOSITION_FLAGS_CHANGE_MODE
-                self.set_mode(Mode.GUIDED)
-            else:
-                self.status(codec.MAV_SEVERITY_WARNING, "Reposition: needs GUIDED")
-                return codec.MAV_RESULT_FAILED
-        self.setpoint = Setpoint("position", self.t, target)
-        return codec.MAV_RESULT_ACCEPTED
-
-    def _cmd_set_interval(self, cmd: Command, s, c, peer) -> int:
-        mid, us = cmd.params[0], cmd.params[1]
-        if not (math.isfinite(mid) and math.isfinite(us)):
-            raise Reject("SET_MESSAGE_INTERVAL: message id and interval must be numbers")
-        return self._set_interval(int(mid), int(us), peer)
-
-    def _cmd_get_interval(self, cmd: Command, s, c, peer) -> int:
-        mid = cmd.params[0]
-        if not math.isfinite(mid):
-            raise Reject("GET_MESSAGE_INTERVAL: message id must be a number")
-        return self._set_interval(int(mid), None, peer)
-
-    def _cmd_request_message(self, cmd: Command, s, c, peer) -> int:
-        mid = cmd.params[0]
-        if not math.isfinite(mid):
-            raise Reject("REQUEST_MESSAGE: message id must be a number")
-        return codec.MAV_RESULT_ACCEPTED if self._request_message(int(mid), peer) else codec.MAV_RESULT_DENIED
-
-    def _cmd_capabilities(self, cmd: Command, s, c, peer) -> int:
-        self._request_message(148, peer)
-        return codec.MAV_RESULT_ACCEPTED
-
-    def _cmd_home(self, cmd: Command, s, c, peer) -> int:
-        self._request_message(242, peer)
-        return codec.MAV_RESULT_ACCEPTED
-
-    def _cmd_mission_start(self, cmd: Command, s, c, peer) -> int:
-        first = cmd.param(1)
-        if math.isfinite(first) and 0 <= first < len(self.mission.items):
-            self.mission.current = int(first)
-        why = self.set_mode(Mode.AUTO)
-        if why:
-            self.status(codec.MAV_SEVERITY_WARNING, why)
-            return codec.MAV_RESULT_FAILED
-        return codec.MAV_RESULT_ACCEPTED
-
-    def _cmd_set_current(self, cmd: Command, s, c, peer) -> int:
-        seq = cmd.params[0]
-        if not math.isfinite(seq) or not self.mission.set_current(int(seq)):
-            raise Reject("DO_SET_MISSION_CURRENT: no such item")
-        self._auto = _AutoState()
-        self.send(codec.mission_current(self.mission.current, len(self.mission.items)), None)
-        return codec.MAV_RESULT_ACCEPTED
-
-    def _cmd_storage(self, cmd: Command, s, c, peer) -> int:
-        op = cmd.params[0]
-        if op not in (0.0, 1.0):
-            return codec.MAV_RESULT_ACCEPTED  # other storage ops: nothing to do here
-        if not self.params_file:
-            self.status(codec.MAV_SEVERITY_WARNING, "Params: no params_file configured")
-            return codec.MAV_RESULT_FAILED
-        try:
-            if op == 1.0:
-                self.p.save(self.params_file)
-                self.status(codec.MAV_SEVERITY_INFO, "Params saved")
-            else:
-                for problem in self.p.load(self.params_file):
-                    self.status(codec.MAV_SEVERITY_WARNING, problem)
-        except (OSError, ValueError) as e:
-            self.status(codec.MAV_SEVERITY_WARNING, f"Params: {e}")
-            return codec.MAV_RESULT_FAILED
-        return codec.MAV_RESULT_ACCEPTED
-
-    # -- parameters ---------------------------------------------------------------
     def param_msg(self, name: str) -> Msg:
         d = self.p.defs[name]
         ptype = self.pers.param_type(d.ptype)
@@ -756,280 +552,6 @@ class Vehicle:
             self.set_mode(Mode.RTL, " (failsafe)")
 
     # ------------------------------------------------------------------ flight modes
-    def _fly(self, target: PositionTarget, dt: float) -> PilotCommand:
-        return self.pc.update(self.state, target, self.model.hover_thrust_norm, dt)
-
-    def _ground_idle(self, target_d: float) -> bool:
-        """On the ground with nothing asking to climb: keep the motors at idle."""
-        if self.landed and not self.flying_intent and target_d >= self.state.pos_ned_m[2] - 0.2:
-            self.pc.reset()
-            return True
-        if self.landed and target_d >= self.state.pos_ned_m[2] - 0.05:
-            self.flying_intent = False
-            self.pc.reset()
-            return True
-        return False
-
-    def _command_for_mode(self, dt: float) -> PilotCommand:
-        m = self.mode
-        if m == Mode.STABILIZE:
-            return self._stabilize()
-        if m in (Mode.ALT_HOLD, Mode.LOITER):
-            return self._stick_hold(dt, position=(m == Mode.LOITER))
-        if m in (Mode.GUIDED, Mode.GUIDED_NOGPS):
-            return self._guided(dt)
-        if m in (Mode.HOLD, Mode.TAKEOFF):
-            if m == Mode.TAKEOFF and self.hold and abs(self.state.pos_ned_m[2] - self.hold.pos_ned_m[2]) < TAKEOFF_DONE_M:
-                target = self.hold
-                self.set_mode(Mode.HOLD)
-                self.hold = target  # hold the takeoff altitude, not where the switch happened
-            tgt = self.hold or self._here_target()
-            if self._ground_idle(tgt.pos_ned_m[2]):
-                return PilotCommand()
-            return self._fly(tgt, dt)
-        if m == Mode.LAND:
-            return self._land(dt)
-        if m == Mode.RTL:
-            return self._rtl(dt)
-        if m == Mode.AUTO:
-            return self._auto_step(dt)
-        return PilotCommand()
-
-    def _stabilize(self) -> PilotCommand:
-        st = self.stick_input()
-        if st is None:
-            return PilotCommand()
-        ang = math.radians(self.p["ANGLE_MAX_DEG"])
-        hover = self.model.hover_thrust_norm
-        # mid stick = hover (ArduPilot MOT_THST_HOVER), linear on both halves
-        thr = st.throttle
-        thrust = thr / 0.5 * hover if thr < 0.5 else hover + (thr - 0.5) / 0.5 * (1.0 - hover)
-        if thr < 0.05 and self.landed:
-            thrust = 0.0
-        return PilotCommand(st.roll * ang, st.pitch * ang, st.yaw * math.radians(self.p["PILOT_Y_RATE"]), thrust)
-
-    def _climb_rate(self, thr: float) -> float:
-        """Throttle stick 0..1 -> climb rate up [m/s], dead zone around mid stick."""
-        dz = 0.1
-        if thr > 0.5 + dz:
-            return (thr - 0.5 - dz) / (0.5 - dz) * self.p["PILOT_SPEED_UP"]
-        if thr < 0.5 - dz:
-            return -(0.5 - dz - thr) / (0.5 - dz) * self.p["PILOT_SPEED_DN"]
-        return 0.0
-
-    def _stick_hold(self, dt: float, position: bool) -> PilotCommand:
-        st = self.stick_input()
-        if st is None:  # failsafe hold (ArduPilot LOITER without a pilot): centred sticks
-            st = StickInput(0.0, 0.0, 0.0, 0.5)
-        s = self.state
-        n, e, d = s.pos_ned_m
-        hold = self.hold or self._here_target()
-        climb = self._climb_rate(st.throttle)
-        if self.landed and climb <= 0.0:
-            self.hold = hold._replace(pos_ned_m=(n, e, d))
-            self.pc.reset()
-            return PilotCommand()
-        yaw_rate = st.yaw * math.radians(self.p["PILOT_Y_RATE"])
-        pd = d if climb != 0.0 else hold.pos_ned_m[2]
-        if position:
-            yaw = s.euler_rad[2]
-            fwd, right = -st.pitch * self.p["LOIT_SPEED_M_S"], st.roll * self.p["LOIT_SPEED_M_S"]
-            vn, ve = fwd * math.cos(yaw) - right * math.sin(yaw), fwd * math.sin(yaw) + right * math.cos(yaw)
-            moving = st.roll != 0.0 or st.pitch != 0.0
-            # sticks out: fly the stick velocity; centred: hold where the sticks were released
-            pn, pe = (NAN, NAN) if moving else hold.pos_ned_m[:2]
-            self.hold = PositionTarget(((n, e) if moving else (pn, pe)) + (pd,), (0.0, 0.0, 0.0), NAN)
-            tgt = PositionTarget((pn, pe, NAN if climb else pd), (vn, ve, -climb), NAN, yaw_rate)
-            return self._fly(tgt, dt)
-        self.hold = PositionTarget((n, e, pd), (0.0, 0.0, 0.0), NAN)
-        tgt = PositionTarget((NAN, NAN, NAN if climb else pd), (0.0, 0.0, -climb), NAN, yaw_rate)
-        cmd = self._fly(tgt, dt)
-        ang = math.radians(self.p["ANGLE_MAX_DEG"])
-        return PilotCommand(st.roll * ang, st.pitch * ang, yaw_rate, cmd.thrust_norm)
-
-    def _guided(self, dt: float) -> PilotCommand:
-        sp = self.setpoint
-        if sp is None:
-            if self.landed:
-                return PilotCommand()
-            self.setpoint = sp = Setpoint("position", self.t, self._here_target())
-        if sp.kind == "attitude" and sp.att is not None:
-            return self._attitude(sp.att, dt)
-        if sp.kind == "level" and sp.target is not None:
-            cmd = self._fly(sp.target, dt)
-            return PilotCommand(0.0, 0.0, 0.0, cmd.thrust_norm)
-        if self.mode == Mode.GUIDED_NOGPS:  # no position control without GPS: level, hold climb 0
-            return self._level_hold(dt)
-        tgt = sp.target
-        assert tgt is not None
-        td = tgt.pos_ned_m[2] if tgt.pos_ned_m[2] == tgt.pos_ned_m[2] else self.state.pos_ned_m[2] + tgt.vel_ned_m_s[2]
-        if self._ground_idle(td):
-            return PilotCommand()
-        return self._fly(tgt, dt)
-
-    def _level_hold(self, dt: float) -> PilotCommand:
-        cmd = self._fly(PositionTarget((NAN, NAN, NAN), (0.0, 0.0, 0.0), NAN), dt)
-        return PilotCommand(0.0, 0.0, 0.0, cmd.thrust_norm)
-
-    def _attitude(self, a: codec.AttitudeTarget, dt: float) -> PilotCommand:
-        m = a.type_mask
-        s = self.state
-        roll, pitch, yaw = s.euler_rad
-        tilt = math.radians(self.p["ANGLE_MAX_DEG"]) * 1.5
-        if not m & codec.ATT_IGNORE_ATTITUDE:
-            r_ref, p_ref, y_ref = frames.euler_from_quat(frames.quat_normalize(a.q_wxyz))
-        else:
-            r0, p0 = self._rates_ref
-            pr = 0.0 if m & codec.ATT_IGNORE_ROLL_RATE else a.body_rates_frd_rad_s[0]
-            qr = 0.0 if m & codec.ATT_IGNORE_PITCH_RATE else a.body_rates_frd_rad_s[1]
-            r_ref, p_ref, y_ref = r0 + pr * dt, p0 + qr * dt, NAN
-        r_ref = max(-tilt, min(tilt, r_ref))
-        p_ref = max(-tilt, min(tilt, p_ref))
-        self._rates_ref = (r_ref, p_ref)
-        ymax = math.radians(self.p["PILOT_Y_RATE"]) * 2.0
-        if not m & codec.ATT_IGNORE_YAW_RATE:
-            yaw_rate = a.body_rates_frd_rad_s[2]
-        elif y_ref == y_ref:
-            yaw_rate = 2.0 * frames.wrap_pi(y_ref - yaw)
-        else:
-            yaw_rate = 0.0
-        yaw_rate = max(-ymax, min(ymax, yaw_rate))
-        hover = self.model.hover_thrust_norm
-        if m & codec.ATT_IGNORE_THROTTLE:
-            climb = 0.0
-            thrust = None
-        elif self._thrust_is_climb_rate():
-            th = a.thrust
-            climb = (th - 0.5) * 2.0 * (self.p["PILOT_SPEED_UP"] if th > 0.5 else self.p["PILOT_SPEED_DN"])
-            thrust = None
-        else:
-            th = a.thrust
-            if m & codec.ATT_THRUST_BODY_SET and getattr(a, "thrust_body", None):
-                th = -a.thrust_body[2]  # pragma: no cover (dialect without the field)
-            thrust = max(0.0, min(1.0, th))
-            climb = 0.0
-        if thrust is None:
-            if self.landed and climb <= 0.0 and not self.flying_intent:
-                return PilotCommand()
-            cmd = self._fly(PositionTarget((NAN, NAN, NAN), (0.0, 0.0, -climb), NAN), dt)
-            thrust = cmd.thrust_norm
-        elif self.landed and thrust <= hover:
-            return PilotCommand(0.0, 0.0, 0.0, thrust)
-        return PilotCommand(r_ref, p_ref, yaw_rate, thrust)
-
-    def _descent_speed(self) -> float:
-        alt = -self.state.pos_ned_m[2]
-        return self.p["LAND_SPEED_M_S"] if alt < 5.0 else max(self.p["LAND_SPEED_M_S"], self.p["PILOT_SPEED_DN"])
-
-    def _land(self, dt: float) -> PilotCommand:
-        if self.landed and self.t - self._landed_since >= LANDED_SETTLE_S:
-            return PilotCommand()
-        hold = self.hold or self._here_target()
-        n, e, _ = hold.pos_ned_m
-        return self._fly(PositionTarget((n, e, NAN), (0.0, 0.0, self._descent_speed()), hold.yaw_rad), dt)
-
-    def _rtl(self, dt: float) -> PilotCommand:
-        s = self.state
-        rtl_d = -max(self.p["RTL_ALT_M"], -s.pos_ned_m[2])
-        if self._rtl_phase == 0:  # climb
-            self.hold = PositionTarget((s.pos_ned_m[0], s.pos_ned_m[1], rtl_d), (0.0, 0.0, 0.0), s.euler_rad[2])
-            self._rtl_phase = 1
-        if self.landed and self._rtl_phase < 3 and self.t - self._landed_since >= LANDED_SETTLE_S:
-            self._rtl_phase = 3
-        h = self.hold
-        assert h is not None
-        if self._rtl_phase == 1:
-            if abs(s.pos_ned_m[2] - h.pos_ned_m[2]) < 0.5:
-                self.hold = PositionTarget((0.0, 0.0, h.pos_ned_m[2]), (0.0, 0.0, 0.0), h.yaw_rad)
-                self._rtl_phase = 2
-            return self._fly(h, dt)
-        if self._rtl_phase == 2:
-            if math.hypot(s.pos_ned_m[0], s.pos_ned_m[1]) < self.p["WP_RADIUS_M"] * 2 and math.hypot(*s.vel_ned_m_s[:2]) < 0.3:
-                self.hold = PositionTarget((0.0, 0.0, NAN), (0.0, 0.0, 0.0), h.yaw_rad)
-                self._rtl_phase = 3
-            return self._fly(h, dt)
-        if self.landed:
-            return PilotCommand()
-        return self._fly(PositionTarget((0.0, 0.0, NAN), (0.0, 0.0, self._descent_speed()), h.yaw_rad), dt)
-
-    # -- AUTO -----------------------------------------------------------------------
-    def _auto_step(self, dt: float) -> PilotCommand:
-        a = self._auto
-        items = self.mission.items
-        if a.version != self.mission.version:
-            self._auto = a = _AutoState(version=self.mission.version)
-        s = self.state
-        while True:
-            seq = self.mission.current
-            if seq >= len(items):
-                tgt = a.last or self._here_target()
-                if self._ground_idle(tgt.pos_ned_m[2]):
-                    return PilotCommand()
-                return self._fly(tgt, dt)
-            item = items[seq]
-            if item.command not in mission.NAV_COMMANDS or (self.pers.mission_home_item and seq == 0):
-                self.mission.current += 1
-                continue
-            break
-        if a.seq != seq:
-            a.seq, a.arrived_t, a.landing = seq, None, False
-            here = s.pos_ned_m
-            if item.command == mission.MAV_CMD_NAV_TAKEOFF:
-                _, _, d = mission.item_target_ned(item, self.home, here)
-                a.target = PositionTarget((here[0], here[1], min(d, -0.5)), (0.0, 0.0, 0.0), s.euler_rad[2])
-                self.flying_intent = True
-            elif item.command == mission.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-                a.target = PositionTarget((0.0, 0.0, min(here[2], -self.p["RTL_ALT_M"])), (0.0, 0.0, 0.0), s.euler_rad[2])
-            elif item.command == mission.MAV_CMD_NAV_LAND:
-                n, e, _ = mission.item_target_ned(item, self.home, here)
-                a.target = PositionTarget((n, e, here[2]), (0.0, 0.0, 0.0), s.euler_rad[2])
-            else:
-                n, e, d = mission.item_target_ned(item, self.home, here)
-                yaw = math.radians(item.params[3]) if math.isfinite(item.params[3]) and item.params[3] != 0 else s.euler_rad[2]
-                a.target = PositionTarget((n, e, d), (0.0, 0.0, 0.0), yaw)
-        tgt = a.target
-        assert tgt is not None
-        if item.command == mission.MAV_CMD_NAV_LAND and a.phase_land:
-            a.landing = True
-            if self.landed:
-                return PilotCommand()
-            return self._fly(PositionTarget((tgt.pos_ned_m[0], tgt.pos_ned_m[1], NAN), (0.0, 0.0, self._descent_speed()),
-                                            tgt.yaw_rad), dt)
-        if self._ground_idle(tgt.pos_ned_m[2]) and item.command != mission.MAV_CMD_NAV_TAKEOFF:
-            return PilotCommand()
-        err = math.dist(s.pos_ned_m, tgt.pos_ned_m)
-        radius = item.params[1] if math.isfinite(item.params[1]) and item.params[1] > 0 else self.p["WP_RADIUS_M"]
-        if item.command == mission.MAV_CMD_NAV_TAKEOFF:
-            reached = abs(s.pos_ned_m[2] - tgt.pos_ned_m[2]) < max(radius, TAKEOFF_DONE_M)
-        else:
-            reached = err < radius
-        if reached and a.arrived_t is None:
-            a.arrived_t = self.t
-            if item.command != mission.MAV_CMD_NAV_LAND:
-                self.send(codec.mission_item_reached(seq), None)
-        if item.command == mission.MAV_CMD_NAV_LAND:
-            if reached or math.hypot(s.pos_ned_m[0] - tgt.pos_ned_m[0], s.pos_ned_m[1] - tgt.pos_ned_m[1]) < radius:
-                a.phase_land = True
-            return self._fly(tgt, dt)
-        hold_s = item.params[0] if item.command in (mission.MAV_CMD_NAV_WAYPOINT, mission.MAV_CMD_NAV_LOITER_TIME) \
-            and math.isfinite(item.params[0]) else 0.0
-        if a.arrived_t is not None and self.t - a.arrived_t >= hold_s:
-            a.last = tgt
-            self.mission.current = seq + 1
-            if self.mission.current < len(items):
-                self.send(codec.mission_current(self.mission.current, len(items)), None)
-        return self._fly(tgt, dt)
-
-
-@dataclass
-class _AutoState:
-    version: int = -1
-    seq: int = -1
-    target: PositionTarget | None = None
-    arrived_t: float | None = None
-    phase_land: bool = False
-    landing: bool = False
-    last: PositionTarget | None = None
 
 
 _QUIET = frozenset({"PARAM_VALUE", "MISSION_ACK", "COMMAND_ACK", "GPS_RAW_INT", "ATTITUDE", "SYS_STATUS",
@@ -1060,19 +582,3 @@ Vehicle._handlers = {
     "TIMESYNC": Vehicle._on_timesync,
 }
 
-_COMMANDS: dict[int, Callable[..., int]] = {
-    MAV_CMD_COMPONENT_ARM_DISARM: Vehicle._cmd_arm,
-    MAV_CMD_NAV_TAKEOFF: Vehicle._cmd_takeoff,
-    MAV_CMD_NAV_LAND: Vehicle._cmd_land,
-    MAV_CMD_NAV_RETURN_TO_LAUNCH: Vehicle._cmd_rtl,
-    MAV_CMD_DO_SET_MODE: Vehicle._cmd_set_mode,
-    MAV_CMD_DO_REPOSITION: Vehicle._cmd_reposition,
-    MAV_CMD_SET_MESSAGE_INTERVAL: Vehicle._cmd_set_interval,
-    MAV_CMD_GET_MESSAGE_INTERVAL: Vehicle._cmd_get_interval,
-    MAV_CMD_REQUEST_MESSAGE: Vehicle._cmd_request_message,
-    MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: Vehicle._cmd_capabilities,
-    MAV_CMD_GET_HOME_POSITION: Vehicle._cmd_home,
-    MAV_CMD_MISSION_START: Vehicle._cmd_mission_start,
-    MAV_CMD_DO_SET_MISSION_CURRENT: Vehicle._cmd_set_current,
-    MAV_CMD_PREFLIGHT_STORAGE: Vehicle._cmd_storage,
-}

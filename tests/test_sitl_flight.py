@@ -190,7 +190,7 @@ def test_position_and_velocity_targets():
         g.wait("LOCAL_POSITION_NED", lambda m: m.z < -3.8, sim_s=10)
         vel = lambda: g.mav.set_position_target_local_ned_send(0, 1, 1, M.MAV_FRAME_LOCAL_NED, 0b110111000111,
                                                                0, 0, 0, 1.0, -0.5, 0, 0, 0, 0, 0, 0)
-        m = g.wait("LOCAL_POSITION_NED", lambda m: abs(m.vx - 1.0) < 0.1 and abs(m.vy + 0.5) < 0.1, sim_s=4, keep=vel)
+        g.wait("LOCAL_POSITION_NED", lambda m: abs(m.vx - 1.0) < 0.1 and abs(m.vy + 0.5) < 0.1, sim_s=4, keep=vel)
         g.fly_for(4.0)  # velocity target times out (GUID_TIMEOUT) -> stop and hold
         assert math.hypot(g.last["LOCAL_POSITION_NED"].vx, g.last["LOCAL_POSITION_NED"].vy) < 0.2
         x, y, z = g.pos()
@@ -210,7 +210,6 @@ def test_position_and_velocity_targets():
 
 def test_gcs_heartbeat_loss_failsafe_lands():
     with Running(make_emulator(params={"FS_GCS_ACT": 2, "FS_GCS_TIMEOUT": 2.0})) as (emu, g):
-        hb = lambda: g.heartbeat() if g.sim_ms % 1000 < 100 else None
         assert g.set_mode(4).result == 0 and g.arm().result == 0
         g.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 4.0)
         g.wait("LOCAL_POSITION_NED", lambda m: m.z < -3.8, sim_s=10, keep=g.heartbeat)
@@ -279,3 +278,141 @@ def test_lockstep_determinism(tmp_path):
     while (m := mlog.recv_match()) is not None:
         types.add(m.get_type())
     assert {"HEARTBEAT", "ATTITUDE", "COMMAND_LONG", "COMMAND_ACK", "SET_POSITION_TARGET_LOCAL_NED"} <= types
+
+
+def test_attitude_target_type_mask_rates_only_and_throttle_ignored():
+    with Running(make_emulator()) as (emu, g):
+        assert g.set_mode(4).result == 0 and g.arm().result == 0
+        g.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 5.0)
+        g.wait("LOCAL_POSITION_NED", lambda m: m.z < -4.8, sim_s=10)
+        z0 = g.pos()[2]
+        # attitude ignored (128), throttle ignored (64): roll at +0.1 rad/s from level, hold height
+        rates = lambda: g.mav.set_attitude_target_send(0, 1, 1, 128 | 64, [1, 0, 0, 0], 0.1, 0.0, 0.0, 0.0)
+        a = g.wait("ATTITUDE", lambda m: m.roll > math.radians(5), sim_s=2, keep=rates)
+        assert abs(a.pitch) < math.radians(2)
+        assert abs(g.pos()[2] - z0) < 0.3
+        # yaw rate not ignored (mask without 4): the body yaw rate is flown
+        yaw = lambda: g.mav.set_attitude_target_send(0, 1, 1, 0b11, [1, 0, 0, 0], 0, 0, 0.5, 0.5)
+        g.wait("ATTITUDE", lambda m: abs(m.yawspeed - 0.5) < 0.05, sim_s=2, keep=yaw)
+        # outside GUIDED attitude targets are ignored
+        g.set_mode(5)
+        before = emu.vehicle.counters.ignored
+        yaw()
+        g.fly_for(0.3)
+        assert emu.vehicle.counters.ignored == before + 1
+
+
+class FirstOrderQuad:
+    """A VehicleModel that is not the physics vehicle: first-order attitude and yaw-rate
+    responses, static thrust, point-mass kinematics, no rotors and no to_dict (like an
+    identified model). The emulator must fly it without knowing what it is."""
+
+    MASS_KG, THRUST_MAX_N, TAU_S = 1.2, 25.0, 0.12
+
+    def __init__(self):
+        from models.vehicle import VehicleState
+
+        self._s = VehicleState()
+        self._euler = [0.0, 0.0, 0.0]
+
+    @property
+    def hover_thrust_norm(self) -> float:
+        from models.vehicle import GRAVITY_M_S2
+
+        return self.MASS_KG * GRAVITY_M_S2 / self.THRUST_MAX_N
+
+    @property
+    def state(self):
+        return self._s
+
+    def reset(self, initial_state=None):
+        from models.vehicle import VehicleState
+
+        self._s = initial_state or VehicleState()
+        self._euler = list(self._s.euler_rad)
+        return self._s
+
+    def step(self, cmd, dt):
+        from models.vehicle import GRAVITY_M_S2
+
+        a = dt / self.TAU_S
+        r, p, y = self._euler
+        w_yaw = self._s.omega_frd_rad_s[2] + a * (cmd.yaw_rate_ref_rad_s - self._s.omega_frd_rad_s[2])
+        r, p, y = r + a * (cmd.roll_ref_rad - r), p + a * (cmd.pitch_ref_rad - p), y + w_yaw * dt
+        self._euler = [r, p, frames.wrap_pi(y)]
+        q = frames.quat_from_euler(*self._euler)
+        thrust = self.THRUST_MAX_N * min(max(cmd.thrust_norm, 0.0), 1.0)
+        f = frames.quat_rotate(q, (0.0, 0.0, -thrust / self.MASS_KG))
+        acc = [f[0], f[1], f[2] + GRAVITY_M_S2]
+        vel = [v + ai * dt for v, ai in zip(self._s.vel_ned_m_s, acc)]
+        pos = [x + v * dt for x, v in zip(self._s.pos_ned_m, vel)]
+        on_ground = pos[2] >= 0.0 and thrust <= self.MASS_KG * GRAVITY_M_S2
+        if pos[2] >= 0.0:
+            pos[2], vel = 0.0, [0.0, 0.0, min(vel[2], 0.0)] if on_ground else [vel[0], vel[1], min(vel[2], 0.0)]
+            acc = [0.0, 0.0, 0.0] if on_ground else acc
+        self._s = self._s._replace(pos_ned_m=tuple(pos), vel_ned_m_s=tuple(vel), acc_ned_m_s2=tuple(acc), q_wxyz=q,
+                                   omega_frd_rad_s=(0.0, 0.0, w_yaw), thrust_n=thrust, on_ground=on_ground,
+                                   specific_force_frd_m_s2=frames.quat_rotate_inv(q, (acc[0], acc[1], acc[2] - GRAVITY_M_S2)))
+        return self._s
+
+
+def test_any_vehicle_model_flies_the_mission():
+    cfg = SitlConfig(bind=Endpoint("127.0.0.1", 0), targets=(), speedup=12.0)
+    emu = Emulator(cfg, model=FirstOrderQuad())
+    assert not any(n.startswith("M_") for n in emu.params.names)  # no model parameters to offer
+    th = emu.start_thread()
+    try:
+        r = mission_box.fly_box(f"udpout:127.0.0.1:{emu.link.local_addr[1]}", alt_m=5.0, side_m=8.0, hold_s=1.0)
+    finally:
+        emu.stop()
+        th.join(10)
+        emu.close()
+    assert max(r["errors_m"]) < 0.5 and r["disarmed"]
+    assert emu.handler_errors == 0
+
+
+def test_auto_items_takeoff_loiter_time_land_at_location_and_rtl():
+    """AUTO in-process (lockstep, no client): every nav item kind the executor flies."""
+    from sitl import codec
+    from sitl.codec import MissionItem
+    from sitl.personality import Mode
+
+    emu = Emulator(SitlConfig(bind=Endpoint("127.0.0.1", 0), targets=(), lockstep=True, personality="px4",
+                              params={"RTL_ALT_M": 6.0}))
+    v = emu.vehicle
+    home = emu.home
+    lat, lon, _ = frames.ned_to_geodetic((6.0, -4.0, 0.0), home)
+    rel = codec.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+    v.mission.items = [
+        MissionItem(0, rel, 22, (0, 0, 0, NAN), 0, 0, 4.0),                                  # takeoff 4 m
+        MissionItem(1, codec.MAV_FRAME_LOCAL_NED, 19, (3.0, 0, 0, NAN), 30000, 0, -4.0),     # loiter 3 s at N 3 m
+        MissionItem(2, rel, 16, (0, 0, 0, NAN), int(round(lat * 1e7)), int(round(lon * 1e7)), 5.0),
+        MissionItem(3, rel, 20, (0, 0, 0, 0), 0, 0, 0.0),                                    # RTL
+    ]
+    v.mission.version += 1
+    assert v.arm(force=False) is None and v.set_mode(Mode.AUTO) is None
+    seen_loiter = []
+    for _ in range(int(60 * 400)):
+        emu.step()
+        if v.mission.current == 1 and v._auto.arrived_t is not None:
+            seen_loiter.append(emu.clock.t_s)
+        if not v.armed:
+            break
+    assert seen_loiter and seen_loiter[-1] - seen_loiter[0] >= 2.9  # held ~3 s at the loiter item
+    assert not v.armed and math.hypot(*v.state.pos_ned_m[:2]) < 0.5  # RTL brought it home and landed
+    emu.close()
+
+    # land item at a location
+    emu = Emulator(SitlConfig(bind=Endpoint("127.0.0.1", 0), targets=(), lockstep=True))
+    v = emu.vehicle
+    v.mission.items = [MissionItem(0, rel, 16, (0, 0, 0, 0), 0, 0, 0.0),  # ArduPilot: item 0 = home
+                       MissionItem(1, rel, 22, (0, 0, 0, NAN), 0, 0, 3.0),
+                       MissionItem(2, rel, 21, (0, 0, 0, NAN), int(round(lat * 1e7)), int(round(lon * 1e7)), 0.0)]
+    v.mission.version += 1
+    assert v.set_mode(Mode.GUIDED) is None and v.arm(False) is None and v.set_mode(Mode.AUTO) is None
+    for _ in range(int(60 * 400)):
+        emu.step()
+        if not v.armed:
+            break
+    assert not v.armed and math.dist(v.state.pos_ned_m[:2], (6.0, -4.0)) < 0.5 and v.state.pos_ned_m[2] == 0.0
+    emu.close()

@@ -23,6 +23,13 @@ def ardu():
 
 
 @pytest.fixture
+def ardu_stabilize():
+    """ArduCopter's own boot mode (INITIAL_MODE 0): a stick mode, so RC checks apply."""
+    with Running(make_emulator(params={"INITIAL_MODE": 0})) as pair:
+        yield pair
+
+
+@pytest.fixture
 def px4():
     with Running(make_emulator(personality="px4")) as pair:
         yield pair
@@ -40,11 +47,11 @@ def test_heartbeat_ardupilot(ardu):
     hb = g.wait("HEARTBEAT")
     assert hb.get_srcComponent() == 1 and hb.get_srcSystem() == 1
     assert (hb.type, hb.autopilot, hb.custom_mode, hb.system_status) == (M.MAV_TYPE_QUADROTOR,
-                                                                         M.MAV_AUTOPILOT_ARDUPILOTMEGA, 0,
-                                                                         M.MAV_STATE_STANDBY)
+                                                                         M.MAV_AUTOPILOT_ARDUPILOTMEGA, 4,
+                                                                         M.MAV_STATE_STANDBY)  # INITIAL_MODE GUIDED
     assert hb.base_mode & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED and not hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
     t0 = g.sim_ms
-    hb2 = g.wait("HEARTBEAT")
+    g.wait("HEARTBEAT")
     assert 0.9 <= (g.sim_ms - t0) / 1000 <= 1.1  # 1 Hz
 
 
@@ -59,8 +66,8 @@ def test_heartbeat_px4_modes(px4):
     assert g.command(M.MAV_CMD_DO_SET_MODE, 1, 6, 0).result == M.MAV_RESULT_TEMPORARILY_REJECTED
 
 
-def test_arm_disarm_and_refusal(ardu):
-    emu, g = ardu
+def test_arm_disarm_and_refusal(ardu_stabilize):
+    emu, g = ardu_stabilize
     # STABILIZE without RC: refused with a reason
     ack = g.arm()
     assert ack.result == M.MAV_RESULT_FAILED
@@ -92,12 +99,12 @@ def test_takeoff_land_and_disarm_in_air_refused(ardu):
     assert g.command(M.MAV_CMD_NAV_LAND, NAN, NAN, NAN, NAN, NAN, NAN, NAN).result == M.MAV_RESULT_ACCEPTED
     assert g.wait("HEARTBEAT", lambda m: m.custom_mode == 9, sim_s=1.5)
     g.wait("EXTENDED_SYS_STATE", lambda m: m.landed_state == M.MAV_LANDED_STATE_LANDING, sim_s=2)
-    hb = g.wait("HEARTBEAT", lambda m: not m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED, sim_s=15)
+    g.wait("HEARTBEAT", lambda m: not m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED, sim_s=15)
     assert g.pos()[2] == pytest.approx(0.0, abs=0.05)
 
 
-def test_takeoff_refused_when_not_armed_or_not_guided(ardu):
-    emu, g = ardu
+def test_takeoff_refused_when_not_armed_or_not_guided(ardu_stabilize):
+    emu, g = ardu_stabilize
     assert g.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 3.0).result == M.MAV_RESULT_FAILED
     g.arm(force=True)  # STABILIZE
     assert g.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 3.0).result == M.MAV_RESULT_FAILED
@@ -324,8 +331,8 @@ def test_mission_out_of_sequence_item_is_rerequested_and_bad_item_rejected(ardu)
     assert g.wait("MISSION_ACK").type == M.MAV_MISSION_INVALID_PARAM7
 
 
-def test_sys_status_sensors_and_prearm_bit(ardu):
-    emu, g = ardu
+def test_sys_status_sensors_and_prearm_bit(ardu_stabilize):
+    emu, g = ardu_stabilize
     s = g.wait("SYS_STATUS")
     assert s.onboard_control_sensors_present & M.MAV_SYS_STATUS_PREARM_CHECK
     assert not s.onboard_control_sensors_health & M.MAV_SYS_STATUS_PREARM_CHECK  # STABILIZE, no RC
@@ -354,3 +361,25 @@ def test_telemetry_set_and_rates(ardu):
     assert gps.fix_type == 3 and gps.satellites_visible > 5
     gp = g.last["GLOBAL_POSITION_INT"]
     assert gp.lat == round(emu.home[0] * 1e7) and gp.relative_alt == 0
+
+
+def test_mavlink1_out_option_and_v1_input():
+    with Running(make_emulator(mavlink_version=1)) as (emu, g):
+        hb = g.wait("HEARTBEAT")
+        assert hb.get_msgbuf()[0] == 0xFE  # MAVLink 1 magic
+    with Running(make_emulator()) as (emu, g):
+        assert g.wait("HEARTBEAT").get_msgbuf()[0] == 0xFD  # MAVLink 2 by default
+        mv = mavutil.mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+        pkt = mv.command_long_encode(1, 1, M.MAV_CMD_REQUEST_MESSAGE, 0, 148, 0, 0, 0, 0, 0, 0).pack(mv, force_mavlink1=True)
+        assert pkt[0] == 0xFE
+        g.m.write(pkt)  # a MAVLink 1 request is read and answered
+        assert g.wait("COMMAND_ACK", lambda m: m.command == M.MAV_CMD_REQUEST_MESSAGE).result == 0
+
+
+def test_arming_check_param_disables_checks(ardu):
+    emu, g = ardu
+    g.mav.param_set_send(1, 1, b"ARMING_CHECK", 0, M.MAV_PARAM_TYPE_INT32)
+    g.wait("PARAM_VALUE", lambda m: m.param_id == "ARMING_CHECK")
+    g.mav.rc_channels_override_send(1, 1, 1500, 1500, 1500, 1500, 0, 0, 0, 0)  # throttle mid: would fail
+    g.fly_for(0.2)
+    assert g.arm().result == M.MAV_RESULT_ACCEPTED
