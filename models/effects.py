@@ -55,6 +55,9 @@ class Effect:
     MAIN: ClassVar[str] = ""  # the parameter the workflow reports first
     ACTS_ON: ClassVar[tuple[str, ...]] = ()  # FlightLog signal names it changes
     FIXED: ClassVar[tuple[str, ...]] = ()  # hyper-parameters not fitted (physical constants)
+    # A typical strength (literature / DESIGN §6): the discrepancy workflow asks whether an
+    # effect this strong would show on a flight before it trusts a "not found".
+    TYPICAL: ClassVar[dict[str, float]] = {}
 
     def thrust_scale(self, ctx: EffectContext) -> float:
         return 1.0
@@ -93,6 +96,7 @@ class LinearDrag(Effect):
         "d_z_1_s": ParamSpec("1/s", 0.0, 2.0, "body-z drag per unit mass"),
     }
     MAIN: ClassVar[str] = "d_x_1_s"
+    TYPICAL: ClassVar[dict[str, float]] = {"d_x_1_s": 0.45, "d_y_1_s": 0.45, "d_z_1_s": 0.2}
     ACTS_ON: ClassVar[tuple[str, ...]] = ("ax_ned_m_s2", "ay_ned_m_s2", "az_ned_m_s2")
 
     def accel_ned(self, ctx: EffectContext) -> frames.Vec3:
@@ -107,6 +111,7 @@ class QuadraticDrag(Effect):
     READING: ClassVar[str] = "parasitic (form) drag ½ρC_dA|v|v / m of the airframe"
     PARAMS: ClassVar[dict[str, ParamSpec]] = {"k_1_m": ParamSpec("1/m", 0.0, 1.0, "½ρC_dA / m")}
     MAIN: ClassVar[str] = "k_1_m"
+    TYPICAL: ClassVar[dict[str, float]] = {"k_1_m": 0.05}
     ACTS_ON: ClassVar[tuple[str, ...]] = ("ax_ned_m_s2", "ay_ned_m_s2", "az_ned_m_s2")
 
     def accel_ned(self, ctx: EffectContext) -> frames.Vec3:
@@ -122,6 +127,7 @@ class GroundEffect(Effect):
     READING: ClassVar[str] = "Cheeseman-Bennett: thrust rises near the ground, T/T∞ = 1/(1 - (R/4h)²)"
     PARAMS: ClassVar[dict[str, ParamSpec]] = {"rotor_radius_m": ParamSpec("m", 0.02, 0.5, "rotor radius R")}
     MAIN: ClassVar[str] = "rotor_radius_m"
+    TYPICAL: ClassVar[dict[str, float]] = {"rotor_radius_m": 0.12}
     ACTS_ON: ClassVar[tuple[str, ...]] = ("az_ned_m_s2",)
 
     def thrust_scale(self, ctx: EffectContext) -> float:
@@ -145,6 +151,7 @@ class Wind(Effect):
         "drag_1_s": ParamSpec("1/s", 0.05, 2.0, "linear drag the wind acts through (fixed)"),
     }
     MAIN: ClassVar[str] = "wind_n_m_s"
+    TYPICAL: ClassVar[dict[str, float]] = {"wind_n_m_s": 3.0, "wind_e_m_s": 0.0}
     ACTS_ON: ClassVar[tuple[str, ...]] = ("ax_ned_m_s2", "ay_ned_m_s2")
     FIXED: ClassVar[tuple[str, ...]] = ("drag_1_s",)
 
@@ -163,6 +170,7 @@ class AttitudeBias(Effect):
         "pitch_bias_rad": ParamSpec("rad", -0.2, 0.2, "thrust-axis tilt about body y"),
     }
     MAIN: ClassVar[str] = "roll_bias_rad"
+    TYPICAL: ClassVar[dict[str, float]] = {"roll_bias_rad": 0.03, "pitch_bias_rad": 0.0}
     ACTS_ON: ClassVar[tuple[str, ...]] = ("ax_ned_m_s2", "ay_ned_m_s2")
 
     def accel_ned(self, ctx: EffectContext) -> frames.Vec3:
@@ -176,6 +184,11 @@ class AttitudeBias(Effect):
 # ---------------------------------------------------------------- command-side effects
 
 class _Delay(CommandFilter):
+    """Output = input at t - delay, linearly interpolated between the samples received, so
+    the delay acts continuously rather than in whole steps (a fitted delay is not quantised
+    to the step). Before any history exists it holds the first command: a model re-anchored
+    mid-flight has been receiving commands all along, not zeros."""
+
     def __init__(self, delay_s: float):
         self.delay_s = delay_s
         self.reset()
@@ -183,14 +196,20 @@ class _Delay(CommandFilter):
     def reset(self) -> None:
         self._buf: deque[tuple[float, PilotCommand]] = deque()
         self._t = 0.0
-        self._out = PilotCommand()
 
     def apply(self, cmd: PilotCommand, dt: float) -> PilotCommand:
         self._t += dt
-        self._buf.append((self._t, cmd))
-        while self._buf and self._buf[0][0] <= self._t - self.delay_s + 1e-12:
-            self._out = self._buf.popleft()[1]
-        return self._out
+        buf = self._buf
+        buf.append((self._t, cmd))
+        tq = self._t - self.delay_s
+        while len(buf) > 1 and buf[1][0] <= tq + 1e-12:
+            buf.popleft()
+        t0, c0 = buf[0]
+        if tq <= t0 + 1e-12 or len(buf) == 1:
+            return c0
+        t1, c1 = buf[1]
+        w = (tq - t0) / (t1 - t0)
+        return PilotCommand(*(a + w * (b - a) for a, b in zip(c0, c1)))
 
 
 class _ThrustLag(CommandFilter):
@@ -239,6 +258,7 @@ class CommandDelay(Effect):
     READING: ClassVar[str] = "transport delay between command and response (radio, sensor, estimator latency)"
     PARAMS: ClassVar[dict[str, ParamSpec]] = {"delay_s": ParamSpec("s", 0.0, 0.5, "pure delay")}
     MAIN: ClassVar[str] = "delay_s"
+    TYPICAL: ClassVar[dict[str, float]] = {"delay_s": 0.05}
     ACTS_ON: ClassVar[tuple[str, ...]] = ("roll_rad", "pitch_rad", "yaw_rate_rad_s", "az_ned_m_s2")
 
     def make_filter(self) -> CommandFilter | None:
@@ -252,6 +272,7 @@ class ThrustLag(Effect):
     READING: ClassVar[str] = "first-order motor/ESC lag between thrust command and thrust"
     PARAMS: ClassVar[dict[str, ParamSpec]] = {"tau_s": ParamSpec("s", 0.002, 0.3, "time constant")}
     MAIN: ClassVar[str] = "tau_s"
+    TYPICAL: ClassVar[dict[str, float]] = {"tau_s": 0.04}
     ACTS_ON: ClassVar[tuple[str, ...]] = ("az_ned_m_s2",)
 
     def make_filter(self) -> CommandFilter | None:
@@ -265,6 +286,7 @@ class ThrustCurve(Effect):
     READING: ClassVar[str] = "non-linear throttle-to-thrust map, T ∝ (1-e)x + e x² (ArduPilot MOT_THST_EXPO)"
     PARAMS: ClassVar[dict[str, ParamSpec]] = {"expo": ParamSpec("1", -1.0, 1.0, "curve expo e")}
     MAIN: ClassVar[str] = "expo"
+    TYPICAL: ClassVar[dict[str, float]] = {"expo": 0.3}
     ACTS_ON: ClassVar[tuple[str, ...]] = ("az_ned_m_s2",)
 
     def make_filter(self) -> CommandFilter | None:
@@ -285,6 +307,7 @@ class BatterySag(Effect):
     PARAMS: ClassVar[dict[str, ParamSpec]] = {
         "k_sag_1_s": ParamSpec("1/s", 0.0, 0.01, "thrust loss per full-throttle second")}
     MAIN: ClassVar[str] = "k_sag_1_s"
+    TYPICAL: ClassVar[dict[str, float]] = {"k_sag_1_s": 0.002}
     ACTS_ON: ClassVar[tuple[str, ...]] = ("az_ned_m_s2",)
 
     def make_filter(self) -> CommandFilter | None:

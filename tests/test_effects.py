@@ -57,7 +57,10 @@ def test_command_filters():
     assert y[-1] == pytest.approx(1 - math.exp(-1.0))
     d = E.CommandDelay(0.05).make_filter()
     out = [d.apply(PilotCommand(roll_ref_rad=float(k)), 0.01).roll_ref_rad for k in range(10)]
-    assert out[5:] == [0.0, 1.0, 2.0, 3.0, 4.0]
+    assert out == pytest.approx([0.0] * 6 + [1.0, 2.0, 3.0, 4.0])  # holds the first command
+    half = E.CommandDelay(0.035).make_filter()  # between samples: interpolated, not quantised
+    out = [half.apply(PilotCommand(roll_ref_rad=float(k)), 0.01).roll_ref_rad for k in range(10)]
+    assert out[6:] == pytest.approx([2.5, 3.5, 4.5, 5.5])
     c = E.ThrustCurve(0.5).make_filter()
     assert c.apply(PilotCommand(thrust_norm=0.5), 0.01).thrust_norm == pytest.approx(0.375)
     s = E.BatterySag(0.01).make_filter()
@@ -136,3 +139,6 @@ def test_every_effect_declares_itself():
         assert cls.MAIN in cls.PARAMS
         e = cls()
         assert set(e.params()) == set(cls.PARAMS)
+        assert set(cls.TYPICAL) <= set(cls.PARAMS) and cls.MAIN in cls.TYPICAL
+        for k, v in cls.TYPICAL.items():
+            assert cls.PARAMS[k].lo <= v <= cls.PARAMS[k].hi

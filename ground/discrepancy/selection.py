@@ -1,0 +1,170 @@
+"""Naming the missing effect(s): fit on the identification flight, judge on held-out data.
+
+Each round fits every candidate not yet chosen to the current residual of the
+identification flight, then scores it on the held-out flight (a different flight, or the
+held-out blocks of the same one: contiguous time, never shuffled samples):
+- held-out gain: the fraction of the held-out normalised squared residual it removes;
+- blocked folds: the held-out flight is cut into contiguous time blocks; the effect must
+  help in all but at most one of them (a fluke fit helps some blocks and hurts others);
+- information criterion: ΔBIC on the identification flight with the effective sample size
+  of its (correlated) residual, n(1-ρ)/(1+ρ);
+- plausibility: a fit that runs to the edge of the effect's plausible range is rejected.
+The best passing candidate (largest held-out gain) is added; the model is re-simulated with
+it for real (not linearised) and the round repeats. No candidate passing in the first round
+is the clear outcome "no significant missing effect". Effects the flight cannot reveal are
+reported as not identifiable instead of being judged absent.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ground.discrepancy import candidates as C
+from ground.discrepancy.simulate import SCALE, FlightData, Prediction, residual, simulate
+from models import effects as E
+
+MIN_GAIN = 0.05  # held-out normalised SSE an effect must remove to be worth naming
+MAX_BIC = -10.0  # "very strong" evidence on the Kass-Raftery scale
+FOLDS = 5
+AMBIGUOUS = 0.9  # runner-up held-out gain within this fraction of the winner's: ambiguous
+# Residual RMS (SCALE units: 0.01 m/s², 0.001 rad) below which nothing is worth naming: gains
+# are measured against at least this much, so a model that already fits to within it (e.g.
+# noise-free data of the right model) reports no missing effect rather than fitting round-off.
+FLOOR = 0.1
+
+
+@dataclass
+class Evidence:
+    fit: C.CandidateFit
+    holdout_gain: float = 0.0
+    fold_gains: list[float] = field(default_factory=list)
+    delta_bic: float = 0.0
+    passed: bool = False
+    why_not: str = ""
+
+    @property
+    def name(self) -> str:
+        return self.fit.name
+
+    def to_dict(self) -> dict:
+        f = self.fit
+        return {"effect": f.name, "identifiable": f.identifiable, "params": f.params, "stderr": f.stderr,
+                "fit_gain": round(f.gain, 6), "holdout_gain": round(self.holdout_gain, 6),
+                "fold_gains": [round(g, 4) for g in self.fold_gains], "delta_bic": round(self.delta_bic, 2),
+                "passed": self.passed, "why_not": self.why_not or f.reason}
+
+
+@dataclass
+class Selection:
+    named: list[Evidence]
+    rounds: list[list[Evidence]]
+    not_identifiable: dict[str, str]
+    ambiguous: dict[str, str]  # named effect -> the alternative the flight barely tells apart
+    verified_gain: dict[str, float]  # named effect -> held-out gain after real re-simulation
+
+    @property
+    def effects(self) -> tuple[E.Effect, ...]:
+        return tuple(ev.fit.effect for ev in self.named)
+
+    @property
+    def outcome(self) -> str:
+        if self.named:
+            return "named: " + ", ".join(ev.name for ev in self.named)
+        return "no significant missing effect"
+
+
+def _sse(r_norm: np.ndarray) -> float:
+    return float(np.sum(r_norm * r_norm))
+
+
+def _gain(before: np.ndarray, after: np.ndarray) -> float:
+    floor = before.size * FLOOR**2
+    return (_sse(before) - _sse(after)) / max(_sse(before), floor)
+
+
+def judge(fit: C.CandidateFit, ctx_id: C.Context, r_id: np.ndarray, ctx_ho: C.Context, r_ho: np.ndarray,
+          min_gain: float = MIN_GAIN, folds: int = FOLDS) -> Evidence:
+    ev = Evidence(fit)
+    if not fit.identifiable:
+        ev.why_not = "not identifiable from this flight: " + fit.reason
+        return ev
+    rn = r_ho[ctx_ho.idx] / SCALE
+    dn = C.delta(fit.effect, ctx_ho) / SCALE
+    ev.holdout_gain = _gain(rn, rn - dn)
+    blocks = np.array_split(np.arange(rn.shape[0]), folds)
+    ev.fold_gains = [_gain(rn[b], rn[b] - dn[b]) for b in blocks if b.size]
+    rid = r_id[ctx_id.idx] / SCALE
+    after = rid - C.delta(fit.effect, ctx_id) / SCALE
+    n_eff = C.effective_n(after)
+    floor = rid.size * FLOOR**2
+    ratio = max(fit.sse_after, floor) / max(fit.sse_before, floor)
+    ev.delta_bic = float(n_eff * math.log(ratio) + fit.k * math.log(n_eff))
+    problems = []
+    if fit.at_bound:
+        problems.append(f"implausible: {', '.join(fit.at_bound)} ran to the edge of its plausible range")
+    if ev.holdout_gain < min_gain:
+        problems.append(f"held-out gain {ev.holdout_gain:.1%} < {min_gain:.0%}")
+    helped = sum(g > 0 for g in ev.fold_gains)
+    if helped < len(ev.fold_gains) - 1:
+        problems.append(f"helps only {helped} of {len(ev.fold_gains)} held-out time blocks")
+    if ev.delta_bic > MAX_BIC:
+        problems.append(f"ΔBIC {ev.delta_bic:.1f} > {MAX_BIC:g}")
+    ev.passed = not problems
+    ev.why_not = "; ".join(problems)
+    return ev
+
+
+def select(model, id_data: FlightData, ho_data: FlightData, max_effects: int = 3, window_s: float = 2.0,
+           min_gain: float = MIN_GAIN, candidates: tuple[type[E.Effect], ...] | None = None,
+           progress=None) -> Selection:
+    """Greedy forward selection of effects missing from `model` (see the module docstring)."""
+    pool = list(candidates or E.EFFECTS.values())
+    chosen: list[Evidence] = []
+    rounds: list[list[Evidence]] = []
+    not_ident: dict[str, str] = {}
+    ambiguous: dict[str, str] = {}
+    verified: dict[str, float] = {}
+    uh = model.hover_thrust_norm
+    current: tuple[E.Effect, ...] = ()
+    pred_id = simulate(model, id_data, current, window_s)
+    pred_ho = simulate(model, ho_data, current, window_s)
+    while len(chosen) < max_effects:
+        ctx_id, ctx_ho = C.Context(id_data, pred_id, uh), C.Context(ho_data, pred_ho, uh)
+        r_id, r_ho = residual(id_data, pred_id), residual(ho_data, pred_ho)
+        evs = []
+        for cls in pool:
+            if any(isinstance(e, cls) for e in current):
+                continue
+            if progress:
+                progress(f"round {len(rounds) + 1}: fitting {cls.NAME}")
+            fit = C.fit(cls, ctx_id, r_id)
+            if not fit.identifiable and not rounds:
+                not_ident[cls.NAME] = fit.reason
+            evs.append(judge(fit, ctx_id, r_id, ctx_ho, r_ho, min_gain))
+        evs.sort(key=lambda e: -e.holdout_gain)
+        rounds.append(evs)
+        passing = [e for e in evs if e.passed]
+        if not passing:
+            break
+        best = passing[0]
+        # the linearised gain must survive a real re-simulation of the held-out flight
+        trial = current + (best.fit.effect,)
+        new_ho = simulate(model, ho_data, trial, window_s)
+        real_gain = _gain(residual(ho_data, pred_ho)[pred_ho.valid] / SCALE,
+                          residual(ho_data, new_ho)[new_ho.valid] / SCALE)
+        if real_gain < 0.5 * min_gain:
+            best.passed = False
+            best.why_not = f"re-simulated held-out gain only {real_gain:.1%} (linearised {best.holdout_gain:.1%})"
+            break
+        verified[best.name] = real_gain
+        rival = next((e for e in evs[1:] if e.passed or e.holdout_gain > 0), None)
+        if rival is not None and rival.holdout_gain >= AMBIGUOUS * best.holdout_gain:
+            ambiguous[best.name] = rival.name
+        chosen.append(best)
+        current = trial
+        pred_ho = new_ho
+        pred_id = simulate(model, id_data, current, window_s)
+    return Selection(chosen, rounds, not_ident, ambiguous, verified)

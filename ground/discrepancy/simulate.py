@@ -1,0 +1,305 @@
+"""A flight as fixed-rate arrays, and a model simulated on its commands.
+
+`flight_data(log)` turns any FlightLog into `FlightData`: commands, the measured responses
+the workflow compares (roll, pitch, yaw rate, NED acceleration) and the measured state used
+to re-anchor the model (position, velocity, attitude, body rates). Missing pieces are
+derived where physics allows (acceleration from the accelerometer and attitude, yaw rate
+from body rates) and otherwise NaN, so the effects that need them report "not identifiable"
+instead of failing.
+
+`simulate(model, data, effects, window_s)` runs the model on the measured commands, reset
+to the measured state at the start of every window (free run: window_s = inf). Re-anchoring
+keeps open-loop drift (a model flown without the pilot's feedback wanders off) from hiding
+the structure of the disagreement. Command-side effects (delay, lag, ...) run continuously
+over the whole flight, across window boundaries: their state depends only on the commands,
+which are known.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ground.flightlog import FlightLog, MissingSignals
+from models import frames
+from models.effects import Effect, EffectSet
+from models.vehicle import GRAVITY_M_S2, PilotCommand, VehicleState
+
+COMMANDS = ("roll_ref_rad", "pitch_ref_rad", "yaw_rate_ref_rad_s", "thrust_ref_norm")
+# The compared signals, in this order everywhere (residual arrays are (n, 6)).
+SIGNALS = ("roll_rad", "pitch_rad", "yaw_rate_rad_s", "ax_ned_m_s2", "ay_ned_m_s2", "az_ned_m_s2")
+# Common currency for mixing signals: 0.01 rad of tilt error tilts the thrust by ~0.1 m/s²
+# of horizontal acceleration, so the scales are physically comparable (thesis-level RMSEs).
+SCALE = np.array([0.01, 0.01, 0.05, 0.1, 0.1, 0.1])
+UNITS = ("rad", "rad", "rad/s", "m/s²", "m/s²", "m/s²")
+
+
+@dataclass
+class FlightData:
+    """One flight on a uniform grid; `seg` numbers contiguous pieces (no window crosses one)."""
+
+    t_s: np.ndarray  # (n,)
+    cmd: np.ndarray  # (n, 4) COMMANDS, held over [t_k, t_k+1)
+    meas: np.ndarray  # (n, 6) SIGNALS
+    pos_ned_m: np.ndarray  # (n, 3), NaN where unknown
+    vel_ned_m_s: np.ndarray  # (n, 3), NaN where unknown
+    euler_rad: np.ndarray  # (n, 3)
+    omega_frd_rad_s: np.ndarray  # (n, 3)
+    seg: np.ndarray  # (n,) int
+    ground_z_ned_m: float = 0.0  # where the ground is (height above ground = ground_z - z)
+    ground_known: bool = True  # False: the lowest point of the flight was taken as the ground
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return int(self.t_s.size)
+
+    @property
+    def dt_s(self) -> float:
+        return float(np.median(np.diff(self.t_s))) if len(self) > 1 else 0.0
+
+    @property
+    def q_wxyz(self) -> np.ndarray:
+        return frames.quat_from_euler_array(self.euler_rad)
+
+    @property
+    def height_m(self) -> np.ndarray:
+        return self.ground_z_ned_m - self.pos_ned_m[:, 2]
+
+    @property
+    def has_velocity(self) -> bool:
+        return bool(np.isfinite(self.vel_ned_m_s).all())
+
+    @property
+    def has_height(self) -> bool:
+        return bool(np.isfinite(self.pos_ned_m[:, 2]).all())
+
+    def take(self, idx: np.ndarray) -> "FlightData":
+        """The samples idx (sorted); a jump in idx starts a new segment."""
+        idx = np.asarray(idx)
+        seg = self.seg[idx].copy()
+        if idx.size > 1:
+            seg = np.concatenate([[0], np.cumsum((np.diff(idx) != 1) | (np.diff(self.seg[idx]) != 0))])
+        return FlightData(self.t_s[idx], self.cmd[idx], self.meas[idx], self.pos_ned_m[idx], self.vel_ned_m_s[idx],
+                          self.euler_rad[idx], self.omega_frd_rad_s[idx], seg, self.ground_z_ned_m,
+                          self.ground_known, dict(self.meta))
+
+
+def _uniform(log: FlightLog) -> tuple[np.ndarray, float] | None:
+    """The shared time base when every series already sits on one uniform grid."""
+    ts = [s.t_s for s in log.series.values()]
+    t = ts[0]
+    if len(t) < 3 or any(len(x) != len(t) or not np.array_equal(x, t) for x in ts):
+        return None
+    d = np.diff(t)
+    if np.ptp(d) > 1e-6 * max(float(np.mean(d)), 1e-9):
+        return None
+    return t, float(np.mean(d))
+
+
+def flight_data(log: FlightLog, rate_hz: float | None = None, max_gap_s: float = 0.5,
+                min_segment_s: float = 3.0, airborne_only: bool = True) -> FlightData:
+    """FlightLog -> FlightData at rate_hz (default: the log's own rate if uniform, else 50 Hz)."""
+    log.require(COMMANDS + ("roll_rad", "pitch_rad"), "the discrepancy workflow")
+    have = set(log.series)
+    if not ({"ax_ned_m_s2", "ay_ned_m_s2", "az_ned_m_s2"} <= have
+            or {"fx_frd_m_s2", "fy_frd_m_s2", "fz_frd_m_s2"} <= have):
+        raise MissingSignals(f"{log.meta.get('source', 'log')}: the discrepancy workflow needs accelerations "
+                             "(ax/ay/az NED or the accelerometer fx/fy/fz)")
+    optional = [n for n in ("yaw_rad", "yaw_rate_rad_s", "p_rad_s", "q_rad_s", "r_rad_s", "x_ned_m", "y_ned_m",
+                            "z_ned_m", "vx_ned_m_s", "vy_ned_m_s", "vz_ned_m_s", "ax_ned_m_s2", "ay_ned_m_s2",
+                            "az_ned_m_s2", "fx_frd_m_s2", "fy_frd_m_s2", "fz_frd_m_s2") if n in have]
+    names = list(COMMANDS) + ["roll_rad", "pitch_rad"] + optional
+    uni = _uniform(log)
+    pieces: list[tuple[np.ndarray, dict[str, np.ndarray]]]
+    if uni is not None and (rate_hz is None or abs(1.0 / uni[1] - rate_hz) < 1e-6 * rate_hz):
+        pieces = [(uni[0], {n: log.series[n].v for n in names})]
+    else:
+        from ground.align import align
+
+        rate = rate_hz or 50.0
+        try:
+            segs = align(log, rate, names, max_gap_s=max_gap_s, airborne=True if airborne_only else None,
+                         min_duration_s=min_segment_s)
+        except MissingSignals:
+            segs = align(log, rate, names, max_gap_s=max_gap_s, min_duration_s=min_segment_s)
+        if not segs:
+            raise MissingSignals(f"{log.meta.get('source', 'log')}: no airborne stretch of {min_segment_s} s "
+                                 "with every needed signal")
+        pieces = [(s.t_s, s.columns) for s in segs]
+    t = np.concatenate([p[0] for p in pieces])
+    seg = np.concatenate([np.full(len(p[0]), i) for i, p in enumerate(pieces)])
+    col = {n: np.concatenate([p[1][n] for p in pieces]) for n in names}
+    n = t.size
+    nan = np.full(n, np.nan)
+    euler = np.stack([col["roll_rad"], col["pitch_rad"], col.get("yaw_rad", np.zeros(n))], axis=1)
+    if {"p_rad_s", "q_rad_s", "r_rad_s"} <= have:
+        omega = np.stack([col["p_rad_s"], col["q_rad_s"], col["r_rad_s"]], axis=1)
+    else:
+        omega = np.zeros((n, 3))
+    if "yaw_rate_rad_s" in col:
+        yaw_rate = col["yaw_rate_rad_s"]
+    elif "r_rad_s" in col:
+        yaw_rate = frames.euler_rates_from_body_rates_array(euler, omega)[:, 2]
+    else:
+        yaw_rate = np.gradient(np.unwrap(euler[:, 2]), t)
+    if {"ax_ned_m_s2", "ay_ned_m_s2", "az_ned_m_s2"} <= set(col):
+        acc = np.stack([col["ax_ned_m_s2"], col["ay_ned_m_s2"], col["az_ned_m_s2"]], axis=1)
+    else:  # kinematic acceleration from the accelerometer: a = R f + g e_z
+        f = np.stack([col["fx_frd_m_s2"], col["fy_frd_m_s2"], col["fz_frd_m_s2"]], axis=1)
+        acc = np.einsum("nij,nj->ni", frames.rot_from_euler_array(euler), f)
+        acc[:, 2] += GRAVITY_M_S2
+    pos = np.stack([col.get(k, nan) for k in ("x_ned_m", "y_ned_m", "z_ned_m")], axis=1)
+    vel = np.stack([col.get(k, nan) for k in ("vx_ned_m_s", "vy_ned_m_s", "vz_ned_m_s")], axis=1)
+    meas = np.column_stack([euler[:, 0], euler[:, 1], yaw_rate, acc])
+    cmd = np.stack([col[c] for c in COMMANDS], axis=1)
+    if "ground_z_ned_m" in log.meta:
+        ground, known = float(log.meta["ground_z_ned_m"]), True
+    elif np.isfinite(pos[:, 2]).any():
+        ground, known = float(np.nanmax(log.series["z_ned_m"].v)), False  # the lowest point seen
+    else:
+        ground, known = 0.0, False
+    return FlightData(t, cmd, meas, pos, vel, euler, omega, seg, ground, known,
+                      {"source": log.meta.get("source", "log"), "rate_hz": 1.0 / float(np.median(np.diff(t)))})
+
+
+# ------------------------------------------------------------------ simulation
+
+
+@dataclass
+class Prediction:
+    out: np.ndarray  # (n, 6) SIGNALS as the model predicts them
+    thrust_acc_m_s2: np.ndarray  # (n,) the model's collective thrust / mass
+    vel_ned_m_s: np.ndarray  # (n, 3)
+    valid: np.ndarray  # (n,) bool: not in a window's settling time
+    window: np.ndarray  # (n,) int: window number
+    window_start: np.ndarray  # (n,) int: index of the window's anchor sample
+
+
+def windows(data: FlightData, window_s: float) -> list[tuple[int, int]]:
+    """[start, end) index ranges: fixed-length windows inside each segment."""
+    out = []
+    dt = data.dt_s
+    per = len(data) if not math.isfinite(window_s) else max(2, int(round(window_s / dt)))
+    bounds = np.flatnonzero(np.diff(data.seg) != 0) + 1
+    for a, b in zip(np.concatenate([[0], bounds]), np.concatenate([bounds, [len(data)]])):
+        for s in range(int(a), int(b), per):
+            e = min(s + per, int(b))
+            if e - s >= 2:
+                out.append((s, e))
+    return out
+
+
+def _anchor(data: FlightData, k: int) -> VehicleState:
+    pos = np.nan_to_num(data.pos_ned_m[k], nan=0.0)
+    # heights relative to the model's ground plane (z = 0); unknown height: well clear of it
+    z = pos[2] - data.ground_z_ned_m if np.isfinite(data.pos_ned_m[k, 2]) else -10.0
+    vel = np.nan_to_num(data.vel_ned_m_s[k], nan=0.0)
+    q = frames.quat_from_euler(*(float(a) for a in data.euler_rad[k]))
+    acc = data.meas[k, 3:6]
+    f_ned = (acc[0], acc[1], acc[2] - GRAVITY_M_S2)
+    return VehicleState(pos_ned_m=(float(pos[0]), float(pos[1]), float(min(z, -1e-3))),
+                        vel_ned_m_s=tuple(float(v) for v in vel), acc_ned_m_s2=tuple(float(a) for a in acc),
+                        q_wxyz=q, omega_frd_rad_s=tuple(float(w) for w in data.omega_frd_rad_s[k]),
+                        specific_force_frd_m_s2=frames.quat_rotate_inv(q, f_ned), on_ground=False)
+
+
+def split_effects(effects: tuple[Effect, ...]) -> tuple[tuple[Effect, ...], tuple[Effect, ...]]:
+    """(force effects, command-side effects)."""
+    force = tuple(e for e in effects if e.has_force)
+    return force, tuple(e for e in effects if not e.has_force)
+
+
+def reanchor_translation(model, pos_ned_m: tuple, vel_ned_m_s: tuple) -> bool:
+    """Move the model's position and velocity to the measured ones, keeping its attitude,
+    controller and actuator state; False when the model offers no way to do so.
+
+    A full `reset` would also zero the autopilot's integrators, which in the physics vehicle
+    remember ~10 s of history: re-anchoring only the translation removes open-loop drift
+    without that transient. Uses the model's `reanchor_translation(pos, vel)` when it has
+    one, else the known state layout of the project's own models.
+    """
+    pos = tuple(float(v) for v in pos_ned_m)
+    vel = tuple(float(v) for v in vel_ned_m_s)
+    if hasattr(model, "reanchor_translation"):
+        model.reanchor_translation(pos, vel)
+        return True
+    from models.physics_vehicle import PhysicsVehicle
+
+    if isinstance(model, PhysicsVehicle):
+        model._plant = model.plant_state._replace(pos_ned_m=pos, vel_ned_m_s=vel)
+        model._state = model._snapshot(model._plant)
+        return True
+    try:
+        from models.hybrid import HybridVehicle
+    except ImportError:  # pragma: no cover - the hybrid model is optional
+        return False
+    if isinstance(model, HybridVehicle):
+        model._pos, model._vel = pos, vel
+        model._state = model._state._replace(pos_ned_m=pos, vel_ned_m_s=vel)
+        return True
+    return False
+
+
+def simulate(model, data: FlightData, effects: tuple[Effect, ...] = (), window_s: float = 2.0,
+             max_step_s: float = 0.005, settle_s: float = 0.3) -> Prediction:
+    """Run `model` (any VehicleModel; with `with_effects` when force effects are given) on the
+    flight's commands. Every window_s the translation is re-anchored to the measurement
+    (window_s = inf: free run); a full reset happens at each segment start, or at every window
+    when the model cannot be re-anchored otherwise, and the settle_s after a full reset are
+    marked invalid (the model's internal state is still finding itself)."""
+    force, filt = split_effects(tuple(effects))
+    if force:
+        if not hasattr(model, "with_effects"):
+            raise TypeError(f"{type(model).__name__} cannot take effects (no with_effects)")
+        model = model.with_effects(force)
+    n = len(data)
+    dt = data.dt_s
+    sub = max(1, int(math.ceil(dt / max_step_s - 1e-9)))
+    h = dt / sub
+    out = np.zeros((n, 6))
+    a_t = np.zeros(n)
+    vel = np.zeros((n, 3))
+    valid = np.zeros(n, bool)
+    win = np.zeros(n, int)
+    wstart = np.zeros(n, int)
+    settle = int(math.ceil(settle_s / dt))
+    filters = EffectSet(filt)
+    seg_prev = -1
+    g = GRAVITY_M_S2
+    reset_at = 0
+    state = None
+    for wi, (a, b) in enumerate(windows(data, window_s)):
+        anchor = _anchor(data, a)
+        if data.seg[a] != seg_prev or not reanchor_translation(model, anchor.pos_ned_m, anchor.vel_ned_m_s):
+            if data.seg[a] != seg_prev:
+                filters.reset()  # a new contiguous piece: the command history starts again
+                seg_prev = data.seg[a]
+            model.reset(anchor)
+            reset_at = a
+        state = model.state
+        for k in range(a, b):
+            out[k], a_t[k], vel[k] = _row(state, g)
+            win[k], wstart[k] = wi, a
+            valid[k] = k - reset_at >= settle
+            c = data.cmd[k]
+            cmd = PilotCommand(float(c[0]), float(c[1]), float(c[2]), float(c[3]))
+            for _ in range(sub):
+                state = model.step(filters.filter_command(cmd, h) if filters.filters else cmd, h)
+    return Prediction(out, a_t, vel, valid, win, wstart)
+
+
+def _row(s: VehicleState, g: float):
+    roll, pitch, _ = s.euler_rad
+    ax, ay, az = s.acc_ned_m_s2
+    f_body = frames.quat_rotate_inv(s.q_wxyz, (ax, ay, az - g))
+    return (roll, pitch, s.euler_rates_rad_s[2], ax, ay, az), -f_body[2], s.vel_ned_m_s
+
+
+def residual(data: FlightData, pred: Prediction) -> np.ndarray:
+    """measured - predicted, (n, 6); attitude differences wrapped to ±π."""
+    r = data.meas - pred.out
+    r[:, :2] = frames.wrap_pi_array(r[:, :2])
+    return r
