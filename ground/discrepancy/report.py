@@ -1,0 +1,126 @@
+"""The discrepancy report: text, JSON and PNG plots (before/after residuals, residual vs regime)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from ground.discrepancy.residuals import regime_values
+from ground.discrepancy.simulate import SIGNALS, UNITS, residual
+from ground.discrepancy.workflow import Result, _plain
+
+
+def summary(res: Result) -> dict[str, Any]:
+    sel = res.selection
+    named = []
+    for ev in sel.named:
+        e = ev.fit.effect
+        named.append({**ev.to_dict(), "reading": e.READING, "main": e.MAIN,
+                      "main_value": ev.fit.params[e.MAIN], "main_stderr": ev.fit.stderr.get(e.MAIN),
+                      "unit": e.PARAMS[e.MAIN].unit,
+                      "verified_holdout_gain": sel.verified_gain.get(ev.name),
+                      "ambiguous_with": sel.ambiguous.get(ev.name)})
+    return _plain({
+        "outcome": sel.outcome,
+        "named": named,
+        "not_identifiable": sel.not_identifiable,
+        "rounds": [[ev.to_dict() for ev in r] for r in sel.rounds],
+        "holdout_rmse": {s: {"before": res.rmse_before[s], "after": res.rmse_after[s], "unit": u}
+                         for s, u in zip(SIGNALS, UNITS)},
+        "holdout_rmse_free_run": {s: {"before": res.free_before[s], "after": res.free_after[s]} for s in SIGNALS},
+        "holdout_cut_all_signals": res.cut(),
+        "holdout_cut_acted_signals": res.cut(res.acted_signals()),
+        "acted_signals": list(res.acted_signals()),
+        "localisation_before": res.loc_before.to_dict(),
+        "localisation_after": res.loc_after.to_dict(),
+        "settings": res.settings,
+        "identification": {"source": res.id_data.meta.get("source"), "samples": len(res.id_data),
+                           "ground_known": res.id_data.ground_known},
+        "holdout": {"source": res.ho_data.meta.get("source"), "samples": len(res.ho_data)},
+    })
+
+
+def text(res: Result) -> str:
+    s = summary(res)
+    out = [f"Discrepancy: {s['outcome']}"]
+    for n in s["named"]:
+        err = n["main_stderr"]
+        out.append(f"  {n['effect']}: {n['reading']}")
+        out.append("    " + ", ".join(f"{k} = {v:.4g}" + (f" ± {n['stderr'][k]:.2g}" if k in n["stderr"] else "")
+                                      for k, v in n["params"].items()))
+        out.append(f"    held-out gain {n['holdout_gain']:.1%} (re-simulated {n['verified_holdout_gain']:.1%}), "
+                   f"ΔBIC {n['delta_bic']:.0f}, folds helped {sum(g > 0 for g in n['fold_gains'])}/"
+                   f"{len(n['fold_gains'])}" + (f"; main ± {err:.2g}" if err is not None else ""))
+        if n["ambiguous_with"]:
+            out.append(f"    caution: this flight barely tells it from {n['ambiguous_with']}")
+    if not s["named"]:
+        out.append("  no candidate passed: held-out gain, blocked folds, ΔBIC and plausibility (see rounds)")
+    if s["not_identifiable"]:
+        out.append("Not identifiable from this flight:")
+        out += [f"  {k}: {v}" for k, v in s["not_identifiable"].items()]
+    out.append("Held-out RMSE (re-anchored windows)   before       after    cut")
+    for sig, u in zip(SIGNALS, UNITS):
+        b, a = res.rmse_before[sig], res.rmse_after[sig]
+        out.append(f"  {sig:18s} [{u:5s}] {b:10.4g} {a:11.4g} {(1 - a / b) if b > 0 else 0:7.1%}")
+    out.append(f"  all signals (normalised) cut {s['holdout_cut_all_signals']:.1%}; "
+               f"signals the effects act on cut {s['holdout_cut_acted_signals']:.1%}")
+    out.append("Where the residual concentrated before (η² = share explained by the regime):")
+    for sig, reg, eta in res.loc_before.top[:5]:
+        out.append(f"  {sig:18s} vs {reg:12s} η² = {eta:.2f}")
+    out.append("First round (fitted on the identification flight, judged on the held-out one):")
+    for ev in res.selection.rounds[0] if res.selection.rounds else []:
+        mark = "PASS" if ev.passed else "    "
+        out.append(f"  {mark} {ev.name:15s} held-out {ev.holdout_gain:8.1%}  ΔBIC {ev.delta_bic:9.1f}  "
+                   f"{ev.why_not[:110]}")
+    return "\n".join(out)
+
+
+def write(res: Result, out_dir: Path, plots: bool = True) -> dict[str, str]:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = {"text": out_dir / "report.txt", "json": out_dir / "report.json"}
+    paths["text"].write_text(text(res) + "\n")
+    paths["json"].write_text(json.dumps(summary(res), indent=1, allow_nan=False, default=str))
+    if plots:
+        paths.update(write_plots(res, out_dir))
+    return {k: str(v) for k, v in paths.items()}
+
+
+def write_plots(res: Result, out_dir: Path) -> dict[str, Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    d = res.ho_data
+    t = d.t_s
+    rb, ra = residual(d, res.pred_before), residual(d, res.pred_after)
+    vb, va = res.pred_before.valid, res.pred_after.valid
+    fig, axes = plt.subplots(len(SIGNALS), 1, figsize=(10, 12), sharex=True)
+    for j, (ax, sig, u) in enumerate(zip(axes, SIGNALS, UNITS)):
+        ax.plot(t[vb], rb[vb, j], ".", ms=1.5, label="before", color="tab:red")
+        ax.plot(t[va], ra[va, j], ".", ms=1.5, label="after", color="tab:blue")
+        ax.set_ylabel(f"{sig}\n[{u}]", fontsize=8)
+    axes[0].legend(loc="upper right", markerscale=6)
+    axes[0].set_title("held-out residual (measured − model): before / after the named effects")
+    axes[-1].set_xlabel("time [s]")
+    fig.tight_layout()
+    p1 = out_dir / "residuals_before_after.png"
+    fig.savefig(p1, dpi=90)
+    plt.close(fig)
+    reg = regime_values(d)
+    fig, axes = plt.subplots(len(SIGNALS), len(reg), figsize=(3 * len(reg), 12), sharex="col", squeeze=False)
+    for c, (name, x) in enumerate(reg.items()):
+        for j, sig in enumerate(SIGNALS):
+            ax = axes[j, c]
+            ax.plot(x[vb], rb[vb, j], ".", ms=1, color="tab:red", alpha=0.4)
+            ax.plot(x[va], ra[va, j], ".", ms=1, color="tab:blue", alpha=0.4)
+            if c == 0:
+                ax.set_ylabel(sig, fontsize=8)
+        axes[-1, c].set_xlabel(name)
+    fig.suptitle("held-out residual vs regime (red before, blue after)")
+    fig.tight_layout()
+    p2 = out_dir / "residual_vs_regime.png"
+    fig.savefig(p2, dpi=80)
+    plt.close(fig)
+    return {"plot_residuals": p1, "plot_regimes": p2}
