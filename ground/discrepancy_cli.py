@@ -19,7 +19,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="output directory (augmented.yaml, report.txt/json, PNGs)")
     p.add_argument("--column-map", help="CSV column map (path or shipped name) for CSV logs")
     p.add_argument("--rate-hz", type=float, help="resampling rate (default: the log's own if uniform, else 50)")
-    p.add_argument("--window-s", type=float, default=2.0,
+    p.add_argument("--window-s", type=float, default=1.0,
                    help="re-anchor the model's position/velocity every this many seconds (0: free run)")
     p.add_argument("--max-effects", type=int, default=3, help="greedy forward selection stops after this many")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")

@@ -10,8 +10,10 @@ from __future__ import annotations
 
 from typing import Any
 
-from models.effects import Effect, effects_from_list
+from models import frames
+from models.effects import Effect, EffectContext, EffectSet, apply_forces, effects_from_list
 from models.schema import check_document, open_document
+from models.vehicle import GRAVITY_M_S2, PilotCommand, VehicleState
 
 KIND = "augmented"
 SCHEMA_VERSION = 1
@@ -30,7 +32,9 @@ class AugmentedVehicle:
         else:
             base = model_class(base_doc["kind"], source).from_dict(base_doc, f"{source} (base)")
         if not hasattr(base, "with_effects"):
-            raise TypeError(f"{source}: a {base_doc['kind']} model cannot take effects")
+            if not reanchor(base, base.state.pos_ned_m, base.state.vel_ned_m_s, base.state.euler_rad[2]):
+                raise TypeError(f"{source}: a {base_doc['kind']} model cannot take effects")
+            base = EffectOverlay(base)
         return base.with_effects(effects)
 
     @staticmethod
@@ -53,3 +57,104 @@ class AugmentedVehicle:
         if evidence:
             d["evidence"] = evidence
         return d
+
+
+def reanchor(model, pos_ned_m: tuple, vel_ned_m_s: tuple, yaw_rad: float) -> bool:
+    """Move a model's position, velocity and heading, keeping roll, pitch, rates, controller
+    and actuator state; False when the model offers no way to.
+
+    These are the integrals that drift when a model is flown open loop on a flight's
+    commands; a full `reset` would also clear the autopilot's integrators. Uses the model's
+    own `reanchor(pos, vel, yaw)` when it has one, else the known state layout of the
+    project's models (physics, hybrid) -- they should grow a public `reanchor`.
+    """
+    pos = tuple(float(v) for v in pos_ned_m)
+    vel = tuple(float(v) for v in vel_ned_m_s)
+    if hasattr(model, "reanchor"):
+        model.reanchor(pos, vel, float(yaw_rad))
+        return True
+    from models.physics_vehicle import PhysicsVehicle
+
+    if isinstance(model, PhysicsVehicle):
+        s = model.plant_state
+        d_yaw = float(yaw_rad) - frames.euler_from_quat(s.q_wxyz)[2]
+        q = frames.quat_normalize(frames.quat_mul(frames.quat_from_euler(0.0, 0.0, d_yaw), s.q_wxyz))
+        model._plant = s._replace(pos_ned_m=pos, vel_ned_m_s=vel, q_wxyz=q)
+        model._state = model._snapshot(model._plant)
+        return True
+    try:
+        from models.hybrid import HybridVehicle
+    except ImportError:  # pragma: no cover - the hybrid model is optional
+        return False
+    if isinstance(model, HybridVehicle):
+        model._pos, model._vel = pos, vel
+        model._att = (model._att[0], model._att[1], float(yaw_rad))
+        model._state = model._snapshot(model._acc(), (0.0, 0.0, model._yaw_rate), False)
+        return True
+    return False
+
+
+class EffectOverlay:
+    """Effects for a model whose translation is kinematic (its acceleration follows from its
+    attitude and thrust alone, as in the hybrid model) and which has no `with_effects`.
+
+    The overlay filters the commands through the command-side effects, lets the inner model
+    step, adds the force effects' acceleration (thrust scale along its thrust axis, extra
+    world acceleration) at the overlay's own position and velocity, integrates those, and puts
+    the inner model's translation back in step (so its ground contact sees the true height).
+    Implements models.vehicle.VehicleModel.
+    """
+
+    def __init__(self, inner, effects: tuple[Effect, ...] = ()):
+        self.inner = inner
+        self.effects = EffectSet(tuple(effects))
+        self._g = GRAVITY_M_S2
+        self._state = inner.state
+
+    @property
+    def hover_thrust_norm(self) -> float:
+        return self.inner.hover_thrust_norm
+
+    @property
+    def state(self) -> VehicleState:
+        return self._state
+
+    def with_effects(self, effects: tuple[Effect, ...]) -> "EffectOverlay":
+        return EffectOverlay(self.inner, self.effects.effects + tuple(effects))
+
+    def reset(self, initial_state: VehicleState | None = None) -> VehicleState:
+        self.effects.reset()
+        self._state = self.inner.reset(initial_state)
+        return self._state
+
+    def reanchor(self, pos_ned_m: tuple, vel_ned_m_s: tuple, yaw_rad: float) -> None:
+        reanchor(self.inner, pos_ned_m, vel_ned_m_s, yaw_rad)
+        self._state = self.inner.state
+
+    def step(self, cmd: PilotCommand, dt: float) -> VehicleState:
+        prev = self._state
+        if self.effects.filters:
+            cmd = self.effects.filter_command(cmd, dt)
+        s = self.inner.step(cmd, dt)
+        force = self.effects.force_effects
+        if not force or s.on_ground:
+            self._state = s
+            return s
+        g = self._g
+        ax, ay, az = s.acc_ned_m_s2
+        f_body = frames.quat_rotate_inv(s.q_wxyz, (ax, ay, az - g))
+        a_t = -f_body[2]
+        scale, extra = apply_forces(force, EffectContext(prev.pos_ned_m, prev.vel_ned_m_s, s.q_wxyz, a_t))
+        if scale != 1.0:
+            tx, ty, tz = frames.quat_rotate(s.q_wxyz, (0.0, 0.0, -a_t * (scale - 1.0)))
+            ax, ay, az = ax + tx, ay + ty, az + tz
+        ax, ay, az = ax + extra[0], ay + extra[1], az + extra[2]
+        (x, y, z), (vx, vy, vz) = prev.pos_ned_m, prev.vel_ned_m_s
+        pos = (x + (vx + 0.5 * ax * dt) * dt, y + (vy + 0.5 * ay * dt) * dt, z + (vz + 0.5 * az * dt) * dt)
+        vel = (vx + ax * dt, vy + ay * dt, vz + az * dt)
+        reanchor(self.inner, pos, vel, s.euler_rad[2])
+        acc = (ax, ay, az)
+        self._state = self.inner.state._replace(
+            pos_ned_m=pos, vel_ned_m_s=vel, acc_ned_m_s2=acc,
+            specific_force_frd_m_s2=frames.quat_rotate_inv(s.q_wxyz, (ax, ay, az - g)))
+        return self._state

@@ -110,15 +110,24 @@ def delta(effect: E.Effect, ctx: Context) -> np.ndarray:
                 du[k] = f.apply(PilotCommand(thrust_norm=float(u_model[k])), dt).thrust_norm - u_model[k]
         return _thrust_axis_delta(ctx, du * g / uh)[idx]
     if isinstance(effect, E.CommandDelay):
+        # the model's own outputs, delayed; its acceleration is delayed in its own heading and
+        # then turned to the measured heading now, as simulate() does
         out = np.zeros((len(d), 6))
-        y = p.out
+        own = np.column_stack([p.out[:, :3], p.acc_model_ned_m_s2, p.yaw_model_rad])
         for s in np.unique(d.seg):
             m = np.flatnonzero(d.seg == s)
             t = d.t_s[m]
             tq = np.maximum(t - effect.delay_s, t[0])
-            for j in range(6):
-                out[m, j] = np.interp(tq, t, y[m, j]) - y[m, j]
-        return out[idx]
+            own_m = own[m].copy()
+            own_m[:, 6] = np.unwrap(own_m[:, 6])  # heading is interpolated, so never across ±π
+            late = np.column_stack([np.interp(tq, t, own_m[:, j]) for j in range(7)])
+            out[m, :3] = late[:, :3]
+            turn = d.euler_rad[m, 2] - late[:, 6]
+            c, sn = np.cos(turn), np.sin(turn)
+            out[m, 3] = c * late[:, 3] - sn * late[:, 4]
+            out[m, 4] = sn * late[:, 3] + c * late[:, 4]
+            out[m, 5] = late[:, 5]
+        return (out - p.out)[idx]
     raise TypeError(f"no linearisation for effect {effect.NAME}")
 
 
@@ -237,15 +246,19 @@ def fit(cls: type[E.Effect], ctx: Context, resid: np.ndarray, check_excitation: 
     def res(x):
         return ((r - delta(_build(cls, names, x, fixed), ctx) / SCALE)).ravel()
 
+    interior = lambda x: np.clip(x, lo + 1e-3 * (hi - lo), hi - 1e-3 * (hi - lo))  # noqa: E731
     if cls.NAME in GRID_SEARCH:
         grid = _grid(specs[0], 14)
         costs = [float(np.sum(res([g]) ** 2)) for g in grid]
-        x0 = np.array([grid[int(np.argmin(costs))]])
-    else:
-        x0 = np.clip(np.zeros(len(names)), lo, hi)
-    x0 = np.clip(x0, lo + 1e-9 * (hi - lo), hi - 1e-9 * (hi - lo))
-    sol = least_squares(res, x0, bounds=(lo, hi), x_scale=np.maximum(hi - lo, 1e-9) * 0.1,
-                        diff_step=1e-4, max_nfev=60)
+        starts = [np.array([grid[int(np.argmin(costs))]])]
+    else:  # from nothing and from a typical strength: keep the better (trf can stall at a bound)
+        starts = [np.zeros(len(names)), np.array([cls.TYPICAL.get(n, 0.0) for n in names])]
+    sol = None
+    for x0 in starts:
+        s_ = least_squares(res, interior(x0), bounds=(lo, hi), x_scale=np.maximum(hi - lo, 1e-9) * 0.1,
+                           diff_step=1e-4, max_nfev=80)
+        if sol is None or s_.cost < sol.cost:
+            sol = s_
     x = sol.x
     sse1 = float(np.sum(sol.fun ** 2))
     m = r.size
@@ -262,3 +275,38 @@ def fit(cls: type[E.Effect], ctx: Context, resid: np.ndarray, check_excitation: 
                      if (x[i] - lo[i] < 1e-3 * span[i] and lo[i] != 0.0) or hi[i] - x[i] < 1e-3 * span[i])
     eff = _build(cls, names, x, fixed)
     return CandidateFit(cls.NAME, eff, eff.params(), stderr, sse0, sse1, r.shape[0], len(names), True, "", at_bound)
+
+
+def joint_refit(effects: list[E.Effect], ctx: Context, resid: np.ndarray,
+                keep: tuple[type[E.Effect], ...] = ()) -> list[E.Effect]:
+    """Refit several effects together, their changes superposed around the same prediction.
+
+    Greedy selection fits each effect given the ones before it; one fitted while a later
+    one was still missing absorbs part of it. A joint refit after each addition removes that
+    bias. Effects of a type in `keep` stay as they are (their parameter came from a
+    re-simulation search the linearisation cannot improve on)."""
+    r = resid[ctx.idx] / SCALE
+    free = [(i, n) for i, e in enumerate(effects) if not isinstance(e, keep) for n in free_params(type(e))]
+    if not free:
+        return list(effects)
+    fixed_delta = sum((delta(e, ctx) for e in effects if isinstance(e, keep)), np.zeros_like(r)) / SCALE
+    lo = np.array([type(effects[i]).PARAMS[n].lo for i, n in free])
+    hi = np.array([type(effects[i]).PARAMS[n].hi for i, n in free])
+
+    def build(x):
+        out = list(effects)
+        for (i, n), v in zip(free, x):
+            out[i] = type(out[i])(**{**out[i].params(), n: float(v)})
+        return out
+
+    def res(x):
+        tot = fixed_delta.copy()
+        for e in build(x):
+            if not isinstance(e, keep):
+                tot += delta(e, ctx) / SCALE
+        return (r - tot).ravel()
+
+    x0 = np.clip([effects[i].params()[n] for i, n in free], lo + 1e-6 * (hi - lo), hi - 1e-6 * (hi - lo))
+    sol = least_squares(res, x0, bounds=(lo, hi), x_scale=np.maximum(hi - lo, 1e-9) * 0.1, diff_step=1e-4,
+                        max_nfev=60)
+    return build(sol.x)

@@ -98,9 +98,11 @@ def fly_hidden(effects: tuple[Effect, ...] = (), duration_s: float = 30.0, rate_
         c = pc.update(state, target, hover, dt)
         h = -state.pos_ned_m[2]
         damp = min(1.0, max(0.1, h / 2.5))  # gentler excitation near the ground
+        thrust = c.thrust_norm + damp * ex["thrust"][k]
+        if h < 0.12 and state.vel_ned_m_s[2] > 0.0:  # the pilot catches a sink towards the ground
+            thrust = max(thrust, 1.3 * hover)
         cmd = PilotCommand(c.roll_ref_rad + damp * ex["roll"][k], c.pitch_ref_rad + damp * ex["pitch"][k],
-                           c.yaw_rate_ref_rad_s + ex["yaw_rate"][k],
-                           min(max(c.thrust_norm + damp * ex["thrust"][k], 0.0), 1.0))
+                           c.yaw_rate_ref_rad_s + ex["yaw_rate"][k], min(max(thrust, 0.0), 1.0))
         _record(cols, k, cmd, state)
         for _ in range(physics_substeps):
             state = veh.step(cmd, dt / physics_substeps)
@@ -116,3 +118,17 @@ def fly_hidden(effects: tuple[Effect, ...] = (), duration_s: float = 30.0, rate_
             "hidden_effects": [e.to_dict() for e in effects], "noise": asdict(noise or NoiseSpec()),
             "ground_z_ned_m": 0.0, "frames": "world NED, body FRD"}
     return FlightLog.from_columns(np.arange(n) * dt, cols, meta)
+
+
+def identified_base(duration_s: float = 30.0, rate_hz: float = 50.0, noise: NoiseSpec | None = None, seed: int = 0):
+    """The thesis's hybrid model identified from effect-free identification flights
+    (models/experiment.py: one flight per subsystem): process models for roll, pitch and yaw
+    rate, a first-order thrust model. The base a discrepancy run starts from."""
+    from ground.identify import FitOptions, fit_hybrid, uniform_from_log
+    from models.experiment import standard_flights
+
+    subs = ("roll", "pitch", "yaw_rate", "thrust")
+    flights = standard_flights(duration_s, rate_hz, noise, seed)
+    opts = FitOptions(methods={s: "pm" for s in subs}, fly={s: "pm" for s in subs}, thrust_pm="fopdt")
+    model, _ = fit_hybrid([uniform_from_log(f) for f in flights.values()], opts)
+    return model

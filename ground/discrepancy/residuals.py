@@ -3,9 +3,10 @@
 Regimes are the variables effects depend on: speed (drag, wind), height above ground
 (ground effect), tilt (attitude bias, thrust-axis errors), thrust level (thrust curve) and
 time into the flight (battery sag). For each signal and regime the samples are cut into
-quantile bins; the correlation ratio η² (share of the residual's variance explained by the
-bin means) says how strongly the residual concentrates in that regime, and the per-bin RMS
-says where. Frequency bands (Welch spectrum of the residual) separate slow biases (wind,
+quantile bins; the correlation ratio η² of the residual's *magnitude* |r| (share of its
+variance explained by the bin means; the magnitude, because e.g. drag changes sign with the
+direction of flight while its size grows with speed) says how strongly the residual
+concentrates in that regime, and the per-bin RMS says where. Frequency bands (Welch spectrum of the residual) separate slow biases (wind,
 sag) from fast dynamics (lag, delay).
 """
 
@@ -62,7 +63,7 @@ def localise(data: FlightData, pred: Prediction, bins: int = 5) -> Localisation:
         which = np.clip(np.searchsorted(edges, xv, side="right") - 1, 0, edges.size - 2)
         by[name] = {}
         for j, s in enumerate(SIGNALS):
-            y = r[v, j]
+            y = np.abs(r[v, j])
             var = float(np.var(y))
             means = np.array([y[which == b].mean() if np.any(which == b) else 0.0 for b in range(edges.size - 1)])
             counts = np.array([np.sum(which == b) for b in range(edges.size - 1)])
@@ -82,7 +83,7 @@ def localise(data: FlightData, pred: Prediction, bins: int = 5) -> Localisation:
         if y.size < 16:
             bands[s] = [float("nan")] * len(BANDS_HZ)
             continue
-        f, pxx = welch(y, fs=fs, nperseg=min(256, y.size))
+        f, pxx = welch(y, fs=fs, nperseg=min(512, y.size), detrend=False)  # keep biases: they are findings
         total = float(np.sum(pxx)) or 1.0
         bands[s] = [float(np.sum(pxx[(f >= lo) & (f < hi)]) / total) for lo, hi in BANDS_HZ]
     return Localisation(rmse(data, pred), by, bands, top[:8])

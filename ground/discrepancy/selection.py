@@ -3,13 +3,14 @@
 Each round fits every candidate not yet chosen to the current residual of the
 identification flight, then scores it on the held-out flight (a different flight, or the
 held-out blocks of the same one: contiguous time, never shuffled samples):
-- held-out gain: the fraction of the held-out normalised squared residual it removes;
+- held-out gain: the fraction of the held-out normalised squared residual it removes, on
+  the signals it moves (candidates are ranked by the absolute reduction);
 - blocked folds: the held-out flight is cut into contiguous time blocks; the effect must
   help in all but at most one of them (a fluke fit helps some blocks and hurts others);
 - information criterion: ΔBIC on the identification flight with the effective sample size
   of its (correlated) residual, n(1-ρ)/(1+ρ);
 - plausibility: a fit that runs to the edge of the effect's plausible range is rejected.
-The best passing candidate (largest held-out gain) is added; the model is re-simulated with
+The best passing candidate (largest held-out reduction) is added; the model is re-simulated with
 it for real (not linearised) and the round repeats. No candidate passing in the first round
 is the clear outcome "no significant missing effect". Effects the flight cannot reveal are
 reported as not identifiable instead of being judged absent.
@@ -23,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ground.discrepancy import candidates as C
-from ground.discrepancy.simulate import SCALE, FlightData, Prediction, residual, simulate
+from ground.discrepancy.simulate import SCALE, SIGNALS, FlightData, residual, simulate
 from models import effects as E
 
 MIN_GAIN = 0.05  # held-out normalised SSE an effect must remove to be worth naming
@@ -42,6 +43,8 @@ class Evidence:
     holdout_gain: float = 0.0
     fold_gains: list[float] = field(default_factory=list)
     delta_bic: float = 0.0
+    holdout_reduction: float = 0.0  # absolute drop of the normalised held-out SSE: the ranking
+    acted: list[str] = field(default_factory=list)
     passed: bool = False
     why_not: str = ""
 
@@ -53,6 +56,7 @@ class Evidence:
         f = self.fit
         return {"effect": f.name, "identifiable": f.identifiable, "params": f.params, "stderr": f.stderr,
                 "fit_gain": round(f.gain, 6), "holdout_gain": round(self.holdout_gain, 6),
+                "holdout_reduction": round(self.holdout_reduction, 3), "judged_on": self.acted,
                 "fold_gains": [round(g, 4) for g in self.fold_gains], "delta_bic": round(self.delta_bic, 2),
                 "passed": self.passed, "why_not": self.why_not or f.reason}
 
@@ -93,14 +97,21 @@ def judge(fit: C.CandidateFit, ctx_id: C.Context, r_id: np.ndarray, ctx_ho: C.Co
         return ev
     rn = r_ho[ctx_ho.idx] / SCALE
     dn = C.delta(fit.effect, ctx_ho) / SCALE
+    # judged on the signals it moves: an effect on thrust alone must not have its gain
+    # diluted by, say, a yaw-rate mismatch that no thrust effect could touch
+    size = np.sqrt(np.mean(dn * dn, axis=0))
+    acted = size >= 0.05 * size.max() if size.max() > 0 else np.ones(6, bool)
+    ev.acted = [s for s, a in zip(SIGNALS, acted) if a]
+    rn, dn = rn[:, acted], dn[:, acted]
     ev.holdout_gain = _gain(rn, rn - dn)
+    ev.holdout_reduction = _sse(rn) - _sse(rn - dn)
     blocks = np.array_split(np.arange(rn.shape[0]), folds)
     ev.fold_gains = [_gain(rn[b], rn[b] - dn[b]) for b in blocks if b.size]
-    rid = r_id[ctx_id.idx] / SCALE
-    after = rid - C.delta(fit.effect, ctx_id) / SCALE
+    rid = r_id[ctx_id.idx][:, acted] / SCALE[acted]
+    after = rid - C.delta(fit.effect, ctx_id)[:, acted] / SCALE[acted]
     n_eff = C.effective_n(after)
     floor = rid.size * FLOOR**2
-    ratio = max(fit.sse_after, floor) / max(fit.sse_before, floor)
+    ratio = max(_sse(after), floor) / max(_sse(rid), floor)
     ev.delta_bic = float(n_eff * math.log(ratio) + fit.k * math.log(n_eff))
     problems = []
     if fit.at_bound:
@@ -117,7 +128,47 @@ def judge(fit: C.CandidateFit, ctx_id: C.Context, r_id: np.ndarray, ctx_ho: C.Co
     return ev
 
 
-def select(model, id_data: FlightData, ho_data: FlightData, max_effects: int = 3, window_s: float = 2.0,
+# Command-side effects whose linearised fit is measurably biased (tests/test_discrepancy_*:
+# thrust lag ~10 %; delay, curve and sag fit to < 1 % without help).
+REFINE = (E.ThrustLag,)
+
+
+def refine(model, data: FlightData, current: tuple[E.Effect, ...], fit: C.CandidateFit,
+           window_s: float) -> C.CandidateFit:
+    """Polish a command-side effect's parameter by re-simulating the identification flight.
+
+    Their linearisation assumes the model's thrust response is linear and time-invariant;
+    the vehicle's mixer and rotor map are not quite, which biases the linear fit by up to
+    ~10 %. A bounded 1-D search around it on the simulated residual removes that bias."""
+    eff = fit.effect
+    if not isinstance(eff, REFINE) or len(C.free_params(type(eff))) != 1:
+        return fit
+    from dataclasses import replace
+
+    from scipy.optimize import minimize_scalar
+
+    name = C.free_params(type(eff))[0]
+    spec = eff.PARAMS[name]
+    x0 = getattr(eff, name)
+
+    def cost(x: float) -> float:
+        p = simulate(model, data, current + (replace(eff, **{name: float(x)}),), window_s)
+        return _sse(residual(data, p)[p.valid] / SCALE)
+
+    lo, hi = sorted((x0 * 0.6, x0 * 1.5))
+    lo, hi = max(lo, spec.lo), min(hi, spec.hi)
+    if not hi > lo:
+        return fit
+    sol = minimize_scalar(cost, bounds=(lo, hi), method="bounded", options={"xatol": 0.005 * abs(x0) + 1e-6,
+                                                                             "maxiter": 8})
+    if sol.fun >= cost(x0):
+        return fit
+    new = replace(eff, **{name: float(sol.x)})
+    return C.CandidateFit(fit.name, new, new.params(), fit.stderr, fit.sse_before, min(fit.sse_after, sol.fun),
+                          fit.n, fit.k, True, "refined by re-simulation", fit.at_bound)
+
+
+def select(model, id_data: FlightData, ho_data: FlightData, max_effects: int = 3, window_s: float = 1.0,
            min_gain: float = MIN_GAIN, candidates: tuple[type[E.Effect], ...] | None = None,
            progress=None) -> Selection:
     """Greedy forward selection of effects missing from `model` (see the module docstring)."""
@@ -131,6 +182,7 @@ def select(model, id_data: FlightData, ho_data: FlightData, max_effects: int = 3
     current: tuple[E.Effect, ...] = ()
     pred_id = simulate(model, id_data, current, window_s)
     pred_ho = simulate(model, ho_data, current, window_s)
+    base_ctx, base_r = C.Context(id_data, pred_id, uh), residual(id_data, pred_id)
     while len(chosen) < max_effects:
         ctx_id, ctx_ho = C.Context(id_data, pred_id, uh), C.Context(ho_data, pred_ho, uh)
         r_id, r_ho = residual(id_data, pred_id), residual(ho_data, pred_ho)
@@ -144,27 +196,46 @@ def select(model, id_data: FlightData, ho_data: FlightData, max_effects: int = 3
             if not fit.identifiable and not rounds:
                 not_ident[cls.NAME] = fit.reason
             evs.append(judge(fit, ctx_id, r_id, ctx_ho, r_ho, min_gain))
-        evs.sort(key=lambda e: -e.holdout_gain)
+        evs.sort(key=lambda e: -e.holdout_reduction)
         rounds.append(evs)
         passing = [e for e in evs if e.passed]
         if not passing:
             break
         best = passing[0]
+        if progress:
+            progress(f"round {len(rounds)}: {best.name} leads; refining it by re-simulation")
+        best.fit = refine(model, id_data, current, best.fit, window_s)
         # the linearised gain must survive a real re-simulation of the held-out flight
         trial = current + (best.fit.effect,)
         new_ho = simulate(model, ho_data, trial, window_s)
-        real_gain = _gain(residual(ho_data, pred_ho)[pred_ho.valid] / SCALE,
-                          residual(ho_data, new_ho)[new_ho.valid] / SCALE)
+        cols = [SIGNALS.index(x) for x in best.acted]
+        real_gain = _gain((residual(ho_data, pred_ho)[pred_ho.valid] / SCALE)[:, cols],
+                          (residual(ho_data, new_ho)[new_ho.valid] / SCALE)[:, cols])
         if real_gain < 0.5 * min_gain:
             best.passed = False
             best.why_not = f"re-simulated held-out gain only {real_gain:.1%} (linearised {best.holdout_gain:.1%})"
             break
         verified[best.name] = real_gain
-        rival = next((e for e in evs[1:] if e.passed or e.holdout_gain > 0), None)
-        if rival is not None and rival.holdout_gain >= AMBIGUOUS * best.holdout_gain:
+        rival = next((e for e in evs if e is not best and e.holdout_reduction > 0), None)
+        if rival is not None and rival.holdout_reduction >= AMBIGUOUS * best.holdout_reduction:
             ambiguous[best.name] = rival.name
         chosen.append(best)
         current = trial
+        if len(chosen) > 1:  # refit all chosen together around the base model's prediction
+            current = tuple(C.joint_refit(list(current), base_ctx, base_r, keep=REFINE))
+            for ev, eff in zip(chosen, current):
+                ev.fit.effect, ev.fit.params = eff, eff.params()
+            # an effect the joint refit no longer needs was only patching an earlier fit
+            size = float(np.sqrt(np.mean((C.delta(current[-1], base_ctx) / SCALE) ** 2)))
+            if size < FLOOR:
+                chosen.pop()
+                verified.pop(best.name, None)
+                ambiguous.pop(best.name, None)
+                best.passed = False
+                best.why_not = "absorbed: refitting the effects already named together leaves it nothing to do"
+                current = tuple(ev.fit.effect for ev in chosen)
+                break
+            new_ho = simulate(model, ho_data, current, window_s)
         pred_ho = new_ho
         pred_id = simulate(model, id_data, current, window_s)
     return Selection(chosen, rounds, not_ident, ambiguous, verified)

@@ -25,6 +25,7 @@ import numpy as np
 
 from ground.flightlog import FlightLog, MissingSignals
 from models import frames
+from models.augmented import EffectOverlay, reanchor
 from models.effects import Effect, EffectSet
 from models.vehicle import GRAVITY_M_S2, PilotCommand, VehicleState
 
@@ -176,6 +177,9 @@ class Prediction:
     valid: np.ndarray  # (n,) bool: not in a window's settling time
     window: np.ndarray  # (n,) int: window number
     window_start: np.ndarray  # (n,) int: index of the window's anchor sample
+    yaw_model_rad: np.ndarray  # (n,) the model's own heading
+    acc_model_ned_m_s2: np.ndarray  # (n, 3) acceleration in the model's own heading (out[:, 3:] is
+    #   the same turned to the measured heading)
 
 
 def windows(data: FlightData, window_s: float) -> list[tuple[int, int]]:
@@ -212,49 +216,17 @@ def split_effects(effects: tuple[Effect, ...]) -> tuple[tuple[Effect, ...], tupl
     return force, tuple(e for e in effects if not e.has_force)
 
 
-def reanchor_translation(model, pos_ned_m: tuple, vel_ned_m_s: tuple) -> bool:
-    """Move the model's position and velocity to the measured ones, keeping its attitude,
-    controller and actuator state; False when the model offers no way to do so.
-
-    A full `reset` would also zero the autopilot's integrators, which in the physics vehicle
-    remember ~10 s of history: re-anchoring only the translation removes open-loop drift
-    without that transient. Uses the model's `reanchor_translation(pos, vel)` when it has
-    one, else the known state layout of the project's own models.
-    """
-    pos = tuple(float(v) for v in pos_ned_m)
-    vel = tuple(float(v) for v in vel_ned_m_s)
-    if hasattr(model, "reanchor_translation"):
-        model.reanchor_translation(pos, vel)
-        return True
-    from models.physics_vehicle import PhysicsVehicle
-
-    if isinstance(model, PhysicsVehicle):
-        model._plant = model.plant_state._replace(pos_ned_m=pos, vel_ned_m_s=vel)
-        model._state = model._snapshot(model._plant)
-        return True
-    try:
-        from models.hybrid import HybridVehicle
-    except ImportError:  # pragma: no cover - the hybrid model is optional
-        return False
-    if isinstance(model, HybridVehicle):
-        model._pos, model._vel = pos, vel
-        model._state = model._state._replace(pos_ned_m=pos, vel_ned_m_s=vel)
-        return True
-    return False
-
-
-def simulate(model, data: FlightData, effects: tuple[Effect, ...] = (), window_s: float = 2.0,
+def simulate(model, data: FlightData, effects: tuple[Effect, ...] = (), window_s: float = 1.0,
              max_step_s: float = 0.005, settle_s: float = 0.3) -> Prediction:
     """Run `model` (any VehicleModel; with `with_effects` when force effects are given) on the
-    flight's commands. Every window_s the translation is re-anchored to the measurement
+    flight's commands. Every window_s position, velocity and heading are re-anchored to the
+    measurement
     (window_s = inf: free run); a full reset happens at each segment start, or at every window
     when the model cannot be re-anchored otherwise, and the settle_s after a full reset are
     marked invalid (the model's internal state is still finding itself)."""
     force, filt = split_effects(tuple(effects))
     if force:
-        if not hasattr(model, "with_effects"):
-            raise TypeError(f"{type(model).__name__} cannot take effects (no with_effects)")
-        model = model.with_effects(force)
+        model = model.with_effects(force) if hasattr(model, "with_effects") else EffectOverlay(model, force)
     n = len(data)
     dt = data.dt_s
     sub = max(1, int(math.ceil(dt / max_step_s - 1e-9)))
@@ -262,6 +234,7 @@ def simulate(model, data: FlightData, effects: tuple[Effect, ...] = (), window_s
     out = np.zeros((n, 6))
     a_t = np.zeros(n)
     vel = np.zeros((n, 3))
+    yaw = np.zeros(n)
     valid = np.zeros(n, bool)
     win = np.zeros(n, int)
     wstart = np.zeros(n, int)
@@ -273,7 +246,8 @@ def simulate(model, data: FlightData, effects: tuple[Effect, ...] = (), window_s
     state = None
     for wi, (a, b) in enumerate(windows(data, window_s)):
         anchor = _anchor(data, a)
-        if data.seg[a] != seg_prev or not reanchor_translation(model, anchor.pos_ned_m, anchor.vel_ned_m_s):
+        if data.seg[a] != seg_prev or not reanchor(model, anchor.pos_ned_m, anchor.vel_ned_m_s,
+                                                   float(data.euler_rad[a, 2])):
             if data.seg[a] != seg_prev:
                 filters.reset()  # a new contiguous piece: the command history starts again
                 seg_prev = data.seg[a]
@@ -281,21 +255,30 @@ def simulate(model, data: FlightData, effects: tuple[Effect, ...] = (), window_s
             reset_at = a
         state = model.state
         for k in range(a, b):
-            out[k], a_t[k], vel[k] = _row(state, g)
+            out[k], a_t[k], vel[k], yaw[k] = _row(state, g)
             win[k], wstart[k] = wi, a
-            valid[k] = k - reset_at >= settle
+            # a model that has sunk onto the ground while the vehicle flew says nothing about
+            # the flight (its contact logic levels and stops it): left out, not compared
+            valid[k] = k - reset_at >= settle and not state.on_ground
             c = data.cmd[k]
             cmd = PilotCommand(float(c[0]), float(c[1]), float(c[2]), float(c[3]))
             for _ in range(sub):
                 state = model.step(filters.filter_command(cmd, h) if filters.filters else cmd, h)
-    return Prediction(out, a_t, vel, valid, win, wstart)
+    # Heading is the integral of the yaw rate, which is compared on its own: express the
+    # predicted horizontal acceleration in the measured heading, so that yaw drift within a
+    # window does not masquerade as a horizontal force.
+    c, s_ = np.cos(data.euler_rad[:, 2] - yaw), np.sin(data.euler_rad[:, 2] - yaw)
+    acc_model = out[:, 3:6].copy()
+    ax, ay = acc_model[:, 0], acc_model[:, 1]
+    out[:, 3], out[:, 4] = c * ax - s_ * ay, s_ * ax + c * ay
+    return Prediction(out, a_t, vel, valid, win, wstart, yaw, acc_model)
 
 
 def _row(s: VehicleState, g: float):
-    roll, pitch, _ = s.euler_rad
+    roll, pitch, yaw = s.euler_rad
     ax, ay, az = s.acc_ned_m_s2
     f_body = frames.quat_rotate_inv(s.q_wxyz, (ax, ay, az - g))
-    return (roll, pitch, s.euler_rates_rad_s[2], ax, ay, az), -f_body[2], s.vel_ned_m_s
+    return (roll, pitch, s.euler_rates_rad_s[2], ax, ay, az), -f_body[2], s.vel_ned_m_s, yaw
 
 
 def residual(data: FlightData, pred: Prediction) -> np.ndarray:

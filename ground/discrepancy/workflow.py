@@ -63,7 +63,7 @@ def split_in_time(data: FlightData, holdout_fraction: float) -> tuple[FlightData
 
 
 def run(model, model_doc: dict[str, Any], id_data: FlightData, ho_data: FlightData | None = None,
-        window_s: float = 2.0, max_effects: int = 3, holdout_fraction: float = 0.3, progress=None) -> Result:
+        window_s: float = 1.0, max_effects: int = 3, holdout_fraction: float = 0.3, progress=None) -> Result:
     settings = {"window_s": window_s, "max_effects": max_effects,
                 "holdout": "separate flight" if ho_data is not None else
                 f"last {holdout_fraction:.0%} of the identification flight (time block)"}

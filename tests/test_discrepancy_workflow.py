@@ -1,0 +1,139 @@
+"""Discrepancy workflow on flights with a known hidden effect (issue 6 "must hold").
+
+Truth: the physics vehicle with an effect switched on, mocap-level noise on what is
+recorded. Base model: the thesis's hybrid model *identified* from effect-free flights
+(process models, first-order thrust), so the base has its own, honest, modelling error.
+Identification and held-out flights are different routes (different seeds).
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from ground.discrepancy import candidates as C
+from ground.discrepancy import workflow as W
+from ground.discrepancy.flights import fly_hidden, identified_base
+from ground.discrepancy.simulate import flight_data, residual, simulate
+from models import effects as E
+from models.experiment import NoiseSpec
+from models.physics_vehicle import PhysicsVehicle
+
+# One hidden strength per effect: typical magnitudes (DESIGN §6). Ground effect with a large
+# rotor (R = 0.25 m): at R = 0.12 m it is named too, but the identified base's own vertical
+# error (~0.05 m/s²) is as large as the effect, so the held-out cut stays near 20 %.
+HIDDEN = {
+    "linear_drag": E.LinearDrag(0.4, 0.45, 0.2),
+    "quadratic_drag": E.QuadraticDrag(0.05),
+    "ground_effect": E.GroundEffect(0.25),
+    "thrust_lag": E.ThrustLag(0.05),
+    "battery_sag": E.BatterySag(0.003),
+    "wind": E.Wind(3.0, -2.0),
+    "thrust_curve": E.ThrustCurve(0.3),
+    "attitude_bias": E.AttitudeBias(0.03, -0.02),
+    "delay": E.CommandDelay(0.06),
+}
+DURATION_S, RATE_HZ = 30.0, 50.0
+MOCAP = NoiseSpec.mocap()
+
+
+@pytest.fixture(scope="module")
+def base():
+    return identified_base(DURATION_S, RATE_HZ, MOCAP)
+
+
+def flights(effects, seed, noise=MOCAP, profile="route"):
+    idf = fly_hidden(effects, DURATION_S, RATE_HZ, noise, seed, profile)
+    ho = fly_hidden(effects, DURATION_S, RATE_HZ, noise, seed + 1000)
+    return flight_data(idf), flight_data(ho)
+
+
+def run(base, effects, seed=3, noise=MOCAP, profile="route"):
+    idd, hod = flights(effects, seed, noise, profile)
+    return W.run(base, base.to_dict(), idd, hod)
+
+
+def test_library_covers_every_effect():
+    assert set(HIDDEN) == set(E.EFFECTS)
+
+
+@pytest.mark.parametrize("name", sorted(HIDDEN))
+def test_hidden_effect_is_named_estimated_and_closes_the_gap(base, name):
+    hidden = HIDDEN[name]
+    res = run(base, (hidden,))
+    sel = res.selection
+    assert sel.named, f"{name}: nothing named; first round: {[(e.name, e.why_not) for e in sel.rounds[0]]}"
+    first = sel.named[0]
+    assert first.name == name
+    main = hidden.MAIN
+    assert first.fit.params[main] == pytest.approx(hidden.params()[main], rel=0.2)
+    # held-out RMSE over the signals the effect acts on, re-simulated (not linearised)
+    assert res.cut(tuple(hidden.ACTS_ON)) >= 0.5
+    assert len(sel.named) == 1, f"{name}: also named {[e.name for e in sel.named[1:]]}"
+
+
+@pytest.mark.parametrize("seed", [3, 11, 23])
+def test_no_hidden_effect_names_none(base, seed):
+    res = run(base, (), seed=seed)
+    assert res.selection.outcome == "no significant missing effect"
+    assert res.augmented_doc is None
+
+
+def test_two_hidden_effects_both_named(base):
+    res = run(base, (E.LinearDrag(0.45, 0.45, 0.2), E.GroundEffect(0.25)), seed=5)
+    named = [e.name for e in res.selection.named]
+    assert set(named) == {"linear_drag", "ground_effect"}
+    assert res.cut(("ax_ned_m_s2", "ay_ned_m_s2", "az_ned_m_s2")) > 0.5
+
+
+def test_exact_base_and_noise_free_data_recover_parameters_exactly():
+    """With the true vehicle as base and no noise, fits are exact: the workflow's own error."""
+    b = PhysicsVehicle()
+    res = run(b, (HIDDEN["attitude_bias"],), noise=None)
+    assert [e.name for e in res.selection.named] == ["attitude_bias"]
+    assert res.selection.named[0].fit.params["pitch_bias_rad"] == pytest.approx(-0.02, rel=1e-3)
+    assert res.cut() > 0.99
+
+
+@pytest.mark.parametrize("name", ["linear_drag", "ground_effect"])
+def test_flight_that_does_not_excite_the_effect_says_so(base, name):
+    """A hover at 5 m shows neither speed nor ground: the workflow must say so and not
+    invent some other effect to explain what little residual there is."""
+    res = run(base, (HIDDEN[name],), seed=7, profile="hover")
+    sel = res.selection
+    assert name in sel.not_identifiable
+    assert sel.outcome == "no significant missing effect"
+
+
+def test_anchored_simulation_of_the_true_model_is_exact():
+    hidden = HIDDEN["linear_drag"]
+    d = flight_data(fly_hidden((hidden,), 10.0, RATE_HZ, seed=1))
+    for window in (2.0, math.inf):
+        p = simulate(PhysicsVehicle(), d, (hidden,), window)
+        assert np.abs(residual(d, p)[p.valid]).max() < 1e-6
+    base = simulate(PhysicsVehicle(), d, (), 2.0)
+    assert np.sqrt(np.mean(residual(d, base)[base.valid, 3:5] ** 2)) > 0.3
+
+
+def test_linearised_delta_matches_resimulation():
+    """The candidates' cheap predictions (around the base model's prediction, at the measured
+    state) agree with re-simulating the model with the effect, on a flight that has it."""
+    base = PhysicsVehicle()
+    for eff in (HIDDEN["linear_drag"], HIDDEN["ground_effect"], HIDDEN["thrust_lag"], HIDDEN["delay"],
+                HIDDEN["battery_sag"], HIDDEN["attitude_bias"]):
+        d = flight_data(fly_hidden((eff,), 12.0, RATE_HZ, seed=2))
+        p0 = simulate(base, d)
+        ctx = C.Context(d, p0, base.hover_thrust_norm)
+        p1 = simulate(base, d, (eff,))
+        real = (p1.out - p0.out)[ctx.idx]
+        lin = C.delta(eff, ctx)
+        err = np.sqrt(np.mean((real - lin) ** 2, axis=0))
+        size = np.sqrt(np.mean(real ** 2, axis=0))
+        acted = size > 1e-2 * size.max()
+        if not isinstance(eff, E.CommandDelay):  # thrust/force effects: judged on accelerations
+            acted[:3] = False  # (their small knock-on on attitude through the mixer is not modelled)
+        # thrust lag: the vehicle's rotor-speed lag and mixer are not linear in thrust, so lag
+        # and vehicle do not quite commute; selection.refine re-simulates to remove the bias
+        # delay: the vehicle's yaw-rate loop saturates now and then, which a pure shift misses
+        tol = {"thrust_lag": 0.5, "delay": 0.2}.get(eff.NAME, 0.1)
+        assert np.all(err[acted] < tol * size[acted]), (eff.NAME, err, size)
