@@ -142,3 +142,22 @@ def test_every_effect_declares_itself():
         assert set(cls.TYPICAL) <= set(cls.PARAMS) and cls.MAIN in cls.TYPICAL
         for k, v in cls.TYPICAL.items():
             assert cls.PARAMS[k].lo <= v <= cls.PARAMS[k].hi
+
+
+def test_augmented_hybrid_flies_with_force_effects(tmp_path):
+    """A hybrid (kinematic) base has no with_effects yet: the overlay adds the effects."""
+    from ground.discrepancy.flights import identified_base
+
+    hyb = identified_base(10.0, 50.0)
+    aug = tmp_path / "aug.yaml"
+    drag = E.LinearDrag(0.5, 0.5, 0.5)
+    aug.write_text(yaml.safe_dump(AugmentedVehicle.to_dict(hyb.to_dict(), (drag,))))
+    m = load_model(aug)
+    for v in (m, hyb):
+        v.reset(VehicleState(pos_ned_m=(0, 0, -20.0), on_ground=False))
+    cmd = PilotCommand(0.0, math.radians(-10), 0.0, hyb.hover_thrust_norm / math.cos(math.radians(10)))
+    for _ in range(int(12 / 0.01)):
+        a, b = hyb.step(cmd, 0.01), m.step(cmd, 0.01)
+    # the same terminal speed the physics vehicle reaches with this drag
+    assert b.vel_ned_m_s[0] == pytest.approx(GRAVITY_M_S2 * math.tan(math.radians(10)) / 0.5, rel=0.05)
+    assert a.vel_ned_m_s[0] > 15.0

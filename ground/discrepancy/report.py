@@ -25,6 +25,7 @@ def summary(res: Result) -> dict[str, Any]:
         "outcome": sel.outcome,
         "named": named,
         "not_identifiable": sel.not_identifiable,
+        "suggestive": [ev.to_dict() for ev in sel.suggestive],
         "rounds": [[ev.to_dict() for ev in r] for r in sel.rounds],
         "holdout_rmse": {s: {"before": res.rmse_before[s], "after": res.rmse_after[s], "unit": u}
                          for s, u in zip(SIGNALS, UNITS)},
@@ -56,6 +57,9 @@ def text(res: Result) -> str:
             out.append(f"    caution: this flight barely tells it from {n['ambiguous_with']}")
     if not s["named"]:
         out.append("  no candidate passed: held-out gain, blocked folds, ΔBIC and plausibility (see rounds)")
+    if sel_suggestive := res.selection.suggestive:
+        out.append("Suggestive, not significant (helped the held-out flight; evidence too weak to name):")
+        out += [f"  {ev.name}: held-out {ev.holdout_gain:.1%}; {ev.why_not}" for ev in sel_suggestive]
     if s["not_identifiable"]:
         out.append("Not identifiable from this flight:")
         out += [f"  {k}: {v}" for k, v in s["not_identifiable"].items()]

@@ -74,6 +74,15 @@ class Selection:
         return tuple(ev.fit.effect for ev in self.named)
 
     @property
+    def suggestive(self) -> list[Evidence]:
+        """First-round candidates that helped the held-out flight but lacked the evidence to be
+        named (e.g. ΔBIC): worth a longer or richer flight, not an effect yet."""
+        named = {ev.name for ev in self.named}
+        return [ev for ev in (self.rounds[0] if self.rounds else [])
+                if not ev.passed and ev.name not in named and ev.fit.identifiable and ev.holdout_gain >= MIN_GAIN
+                and not ev.fit.at_bound]
+
+    @property
     def outcome(self) -> str:
         if self.named:
             return "named: " + ", ".join(ev.name for ev in self.named)
@@ -216,7 +225,7 @@ def select(model, id_data: FlightData, ho_data: FlightData, max_effects: int = 3
             best.why_not = f"re-simulated held-out gain only {real_gain:.1%} (linearised {best.holdout_gain:.1%})"
             break
         verified[best.name] = real_gain
-        rival = next((e for e in evs if e is not best and e.holdout_reduction > 0), None)
+        rival = next((e for e in evs if e is not best and e.passed), None)
         if rival is not None and rival.holdout_reduction >= AMBIGUOUS * best.holdout_reduction:
             ambiguous[best.name] = rival.name
         chosen.append(best)
