@@ -40,6 +40,7 @@ HIDDEN = {
     "linear_drag": E.LinearDrag(0.4, 0.45, 0.2),
     "quadratic_drag": E.QuadraticDrag(0.05),
     "ground_effect": E.GroundEffect(0.25),
+    "ground_effect@R0.12": E.GroundEffect(0.12),  # a 10" prop: the base's own az error is as large
     "thrust_lag": E.ThrustLag(0.05),
     "battery_sag": E.BatterySag(0.003),
     "wind": E.Wind(3.0, -2.0),
@@ -86,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
         hidden = HIDDEN[name]
         res, hod, secs = one(base, (hidden,), 3, args.duration_s, args.rate_hz, noise)
         names = [e.name for e in res.selection.named]
-        rank = names.index(name) + 1 if name in names else 0
+        rank = names.index(hidden.NAME) + 1 if hidden.NAME in names else 0
         fitted = res.selection.named[rank - 1].fit.params[hidden.MAIN] if rank else float("nan")
         true = hidden.params()[hidden.MAIN]
         err = 100 * abs(fitted / true - 1) if rank else float("nan")
@@ -98,7 +99,7 @@ def main(argv: list[str] | None = None) -> int:
         closed = (before - after) / (before - truth) if before > truth else float("nan")
         print(f"{name:15s} {rank:4d} {hidden.MAIN:>15s} {true:8.4g} {fitted:9.4g} {err:6.1f} "
               f"{before:8.3f} {after:8.3f} {truth:8.3f} {cut:6.1f} {closed:7.2f} {secs:5.1f}"
-              + (f"  also: {', '.join(n for n in names if n != name)}" if len(names) > 1 else ""))
+              + (f"  also: {', '.join(n for n in names if n != hidden.NAME)}" if len(names) > 1 else ""))
         out["effects"][name] = {"named": names, "rank": rank, "main": hidden.MAIN, "true": true, "fitted": fitted,
                                 "err_pct": err, "rmse_before": before, "rmse_after": after,
                                 "rmse_true_model": truth, "cut_pct": cut, "gap_closed": closed, "seconds": secs}

@@ -138,8 +138,9 @@ def judge(fit: C.CandidateFit, ctx_id: C.Context, r_id: np.ndarray, ctx_ho: C.Co
 
 
 # Command-side effects whose linearised fit is measurably biased (tests/test_discrepancy_*:
-# thrust lag ~10 %; delay, curve and sag fit to < 1 % without help).
-REFINE = (E.ThrustLag,)
+# thrust lag ~10 %, delay ~5 % -- enough for a second, spurious effect to patch the rest;
+# curve and sag fit to < 1 % without help).
+REFINE = (E.ThrustLag, E.CommandDelay)
 
 
 def refine(model, data: FlightData, current: tuple[E.Effect, ...], fit: C.CandidateFit,
