@@ -137,3 +137,15 @@ def test_linearised_delta_matches_resimulation():
         # delay: the vehicle's yaw-rate loop saturates now and then, which a pure shift misses
         tol = {"thrust_lag": 0.5, "delay": 0.2}.get(eff.NAME, 0.1)
         assert np.all(err[acted] < tol * size[acted]), (eff.NAME, err, size)
+
+
+def test_constant_heading_cannot_tell_attitude_bias_from_wind():
+    """Never turning, a body-fixed thrust tilt and a world-fixed push look alike: both are
+    reported not identifiable rather than one of them being picked."""
+    d = flight_data(fly_hidden((HIDDEN["wind"],), 12.0, RATE_HZ, seed=2))
+    d.euler_rad[:, 2] = 0.3  # as if the flight had held one heading throughout
+    base = PhysicsVehicle()
+    ctx = C.Context(d, simulate(base, d), base.hover_thrust_norm)
+    for cls in (E.AttitudeBias, E.Wind):
+        assert "yaw" in C.excitation_problem(cls, ctx)
+    assert C.excitation_problem(E.LinearDrag, ctx) == ""

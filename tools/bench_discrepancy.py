@@ -64,6 +64,28 @@ def one(base, effects, seed, duration_s, rate_hz, noise, profile="route"):
     return res, hod, time.perf_counter() - t0
 
 
+def row(out, base, name, hidden, seed, args, noise) -> None:
+    res, hod, secs = one(base, (hidden,), seed, args.duration_s, args.rate_hz, noise)
+    names = [e.name for e in res.selection.named]
+    rank = names.index(hidden.NAME) + 1 if hidden.NAME in names else 0
+    fitted = res.selection.named[rank - 1].fit.params[hidden.MAIN] if rank else float("nan")
+    true = hidden.params()[hidden.MAIN]
+    err = 100 * abs(fitted / true - 1) if rank else float("nan")
+    acts = tuple(hidden.ACTS_ON)
+    before = acted_rmse(hod, res.pred_before, acts)
+    after = acted_rmse(hod, res.pred_after, acts)
+    truth = acted_rmse(hod, simulate(base, hod, (hidden,)), acts)
+    cut = 100 * (1 - after / before)
+    closed = (before - after) / (before - truth) if before > truth else float("nan")
+    label = name if args.effect_seeds == 1 else f"{name}/s{seed}"
+    print(f"{label:20s} {rank:4d} {hidden.MAIN:>15s} {true:8.4g} {fitted:9.4g} {err:6.1f} "
+          f"{before:8.3f} {after:8.3f} {truth:8.3f} {cut:6.1f} {closed:7.2f} {secs:5.1f}"
+          + (f"  also: {', '.join(n for n in names if n != hidden.NAME)}" if len(names) > 1 else ""))
+    out["effects"][label] = {"named": names, "rank": rank, "main": hidden.MAIN, "true": true, "fitted": fitted,
+                             "err_pct": err, "rmse_before": before, "rmse_after": after,
+                             "rmse_true_model": truth, "cut_pct": cut, "gap_closed": closed, "seconds": secs}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--base", choices=("hybrid", "physics"), default="hybrid")
@@ -73,6 +95,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", type=int, default=5, help="seeds for the no-effect false-positive check")
     ap.add_argument("--quick", action="store_true", help="30 s flights, 3 seeds")
     ap.add_argument("--effects", nargs="*", help="subset of effects")
+    ap.add_argument("--effect-seeds", type=int, default=1, help="routes per effect (seeds 3, 4, ...)")
     args = ap.parse_args(argv)
     if args.quick:
         args.duration_s, args.seeds = 30.0, 3
@@ -81,28 +104,11 @@ def main(argv: list[str] | None = None) -> int:
     out: dict = {"base": args.base, "noise": args.noise, "duration_s": args.duration_s, "rate_hz": args.rate_hz,
                  "effects": {}, "no_effect": [], "pairs": {}, "hover_not_identifiable": {}}
     print(f"base {args.base}, noise {args.noise}, {args.duration_s:g} s flights at {args.rate_hz:g} Hz")
-    print(f"{'effect':15s} {'rank':>4s} {'main':>15s} {'true':>8s} {'fit':>9s} {'err%':>6s} "
+    print(f"{'effect':20s} {'rank':>4s} {'main':>15s} {'true':>8s} {'fit':>9s} {'err%':>6s} "
           f"{'before':>8s} {'after':>8s} {'truth':>8s} {'cut%':>6s} {'closed':>7s} {'s':>5s}")
     for name in args.effects or HIDDEN:
-        hidden = HIDDEN[name]
-        res, hod, secs = one(base, (hidden,), 3, args.duration_s, args.rate_hz, noise)
-        names = [e.name for e in res.selection.named]
-        rank = names.index(hidden.NAME) + 1 if hidden.NAME in names else 0
-        fitted = res.selection.named[rank - 1].fit.params[hidden.MAIN] if rank else float("nan")
-        true = hidden.params()[hidden.MAIN]
-        err = 100 * abs(fitted / true - 1) if rank else float("nan")
-        acts = tuple(hidden.ACTS_ON)
-        before = acted_rmse(hod, res.pred_before, acts)
-        after = acted_rmse(hod, res.pred_after, acts)
-        truth = acted_rmse(hod, simulate(base, hod, (hidden,)), acts)
-        cut = 100 * (1 - after / before)
-        closed = (before - after) / (before - truth) if before > truth else float("nan")
-        print(f"{name:15s} {rank:4d} {hidden.MAIN:>15s} {true:8.4g} {fitted:9.4g} {err:6.1f} "
-              f"{before:8.3f} {after:8.3f} {truth:8.3f} {cut:6.1f} {closed:7.2f} {secs:5.1f}"
-              + (f"  also: {', '.join(n for n in names if n != hidden.NAME)}" if len(names) > 1 else ""))
-        out["effects"][name] = {"named": names, "rank": rank, "main": hidden.MAIN, "true": true, "fitted": fitted,
-                                "err_pct": err, "rmse_before": before, "rmse_after": after,
-                                "rmse_true_model": truth, "cut_pct": cut, "gap_closed": closed, "seconds": secs}
+        for seed in range(3, 3 + args.effect_seeds):
+            row(out, base, name, HIDDEN[name], seed, args, noise)
     fp = 0
     for seed in range(args.seeds):
         res, _, secs = one(base, (), 100 + seed, args.duration_s, args.rate_hz, noise)

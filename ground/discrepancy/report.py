@@ -63,10 +63,11 @@ def text(res: Result) -> str:
     if s["not_identifiable"]:
         out.append("Not identifiable from this flight:")
         out += [f"  {k}: {v}" for k, v in s["not_identifiable"].items()]
-    out.append("Held-out RMSE (re-anchored windows)   before       after    cut")
+    out.append("Held-out RMSE            re-anchored windows: before  after    cut | free run: before  after")
     for sig, u in zip(SIGNALS, UNITS):
         b, a = res.rmse_before[sig], res.rmse_after[sig]
-        out.append(f"  {sig:18s} [{u:5s}] {b:10.4g} {a:11.4g} {(1 - a / b) if b > 0 else 0:7.1%}")
+        out.append(f"  {sig:15s} [{u:5s}] {b:21.4g} {a:9.4g} {(1 - a / b) if b > 0 else 0:7.1%} |"
+                   f" {res.free_before[sig]:15.4g} {res.free_after[sig]:9.4g}")
     out.append(f"  all signals (normalised) cut {s['holdout_cut_all_signals']:.1%}; "
                f"signals the effects act on cut {s['holdout_cut_acted_signals']:.1%}")
     out.append("Where the residual concentrated before (η² = share explained by the regime):")
