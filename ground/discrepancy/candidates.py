@@ -104,9 +104,7 @@ def delta(effect: E.Effect, ctx: Context) -> np.ndarray:
         du = np.zeros(len(d))
         if f is not None:
             dt = d.dt_s
-            for k in range(len(d)):
-                if k and d.seg[k] != d.seg[k - 1]:
-                    pass  # battery use carries over a gap: the flight goes on
+            for k in range(len(d)):  # one run over every segment: battery use carries over gaps
                 du[k] = f.apply(PilotCommand(thrust_norm=float(u_model[k])), dt).thrust_norm - u_model[k]
         return _thrust_axis_delta(ctx, du * g / uh)[idx]
     if isinstance(effect, E.CommandDelay):

@@ -20,7 +20,6 @@ import numpy as np
 from ground.discrepancy.residuals import Localisation, localise, rmse
 from ground.discrepancy.selection import Selection, select
 from ground.discrepancy.simulate import SCALE, SIGNALS, FlightData, Prediction, simulate
-from ground.flightlog import FlightLog
 from models.augmented import AugmentedVehicle
 
 
@@ -99,9 +98,3 @@ def _plain(x):
     if isinstance(x, float) and not math.isfinite(x):
         return str(x)
     return x
-
-
-def data_from_log(log: FlightLog, rate_hz: float | None = None) -> FlightData:
-    from ground.discrepancy.simulate import flight_data
-
-    return flight_data(log, rate_hz)
