@@ -15,12 +15,12 @@ from ground.cli import CliError
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--model", required=True, help="model YAML (physics, hybrid or augmented)")
     p.add_argument("--flight", required=True, help="identification flight (tlog, ULog, DataFlash, CSV, NPZ)")
-    p.add_argument("--holdout", help="held-out flight; default: the last 30%% of --flight (a time block)")
+    p.add_argument("--holdout", help="held-out flight; unset: the last 30%% of --flight (a time block)")
     p.add_argument("--out", required=True, help="output directory (augmented.yaml, report.txt/json, PNGs)")
     p.add_argument("--column-map", help="CSV column map (path or shipped name) for CSV logs")
-    p.add_argument("--rate-hz", type=float, help="resampling rate (default: the log's own if uniform, else 50)")
+    p.add_argument("--rate-hz", type=float, help="resampling rate [Hz]; unset: the log's own rate if uniform, else 50")
     p.add_argument("--window-s", type=float, default=1.0,
-                   help="re-anchor the model's position/velocity every this many seconds (0: free run)")
+                   help="re-anchor the model's position, velocity and heading every this many seconds (0: free run)")
     p.add_argument("--max-effects", type=int, default=3, help="greedy forward selection stops after this many")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--json", action="store_true", help="print the JSON summary instead of the text report")
