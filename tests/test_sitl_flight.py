@@ -148,8 +148,9 @@ def test_attitude_target_followed_within_2s_and_timeout_levels():
         assert abs(g.last["LOCAL_POSITION_NED"].vz) < 0.3  # climb-rate semantics: 0.5 holds height
         # climb-rate demand: 0.8 climbs
         g.wait("LOCAL_POSITION_NED", lambda m: m.vz < -0.8, sim_s=3, keep=lambda: att_target(g, 0, 0, 0.8))
-        # GUID_TIMEOUT (3 s) without targets -> level and hold
-        g.fly_for(4.0)
+        # GUID_TIMEOUT (3 s) without targets -> level and hold (the height captured while
+        # still climbing: allow the altitude loop ~3 s to take out the overshoot)
+        g.fly_for(6.0)
         a = g.wait("ATTITUDE")
         assert abs(a.roll) < math.radians(2) and abs(a.pitch) < math.radians(2)
         z = g.pos()[2]

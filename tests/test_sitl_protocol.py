@@ -12,6 +12,8 @@ from pymavlink import mavutil
 from models import frames
 from test_sitl_support import Gcs, Running, make_emulator
 
+from models.loader import bundled_model_path
+
 M = mavutil.mavlink
 NAN = float("nan")
 
@@ -19,6 +21,13 @@ NAN = float("nan")
 @pytest.fixture
 def ardu():
     with Running(make_emulator()) as pair:
+        yield pair
+
+
+@pytest.fixture
+def ardu_physics():
+    """The physics vehicle explicitly: it has motors (SERVO_OUTPUT_RAW) and M_* parameters."""
+    with Running(make_emulator(model=str(bundled_model_path("physics_default")))) as pair:
         yield pair
 
 
@@ -224,8 +233,8 @@ def test_request_data_stream_applies_to_asker_only(ardu):
         other.close()
 
 
-def test_param_list_read_set(ardu):
-    emu, g = ardu
+def test_param_list_read_set(ardu_physics):
+    emu, g = ardu_physics
     g.mav.param_request_list_send(1, 1)
     seen = {}
     while len(seen) < len(emu.params):
@@ -343,8 +352,8 @@ def test_sys_status_sensors_and_prearm_bit(ardu_stabilize):
     assert s.voltage_battery > 14000 and 0 < s.battery_remaining <= 100
 
 
-def test_telemetry_set_and_rates(ardu):
-    emu, g = ardu
+def test_telemetry_set_and_rates(ardu_physics):
+    emu, g = ardu_physics
     counts: dict[str, int] = {}
     start = g.sim_ms
     while g.sim_ms - start < 5000:
