@@ -76,6 +76,9 @@ def main(argv: list[str] | None = None) -> int:
             return 1
         except KeyboardInterrupt:
             return 130
+        except BrokenPipeError:  # output piped into `head` and closed: not an error
+            sys.stderr.close()
+            return 0
     parser.parse_args(argv)  # prints help / usage errors
     return 2
 

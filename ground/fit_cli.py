@@ -1,8 +1,9 @@
 """`mavquad fit FLIGHTS... --out model.yaml`: identify a hybrid model from flight logs.
 
 Each subsystem (roll, pitch, yaw rate, thrust) gets a process model (FOPDT; static gain for
-thrust), a GP-NARX, or both (`--roll pm|gp|both`, ...); `--fly SUB=pm|gp` picks what the
-emulator flies when both are kept (default: the thesis's hybrid, PM attitude + GP thrust).
+thrust), a GP-NARX, or both (`--roll pm|gp|both`, ...); `--fly SUB=pm|gp|auto` picks what the
+emulator flies when both are kept (default auto: the one with the lower free-run RMSE; the
+thesis's hybrid, PM attitude + GP thrust, is `--fly thrust=gp`).
 An ARX(2,1)+delay baseline is always fitted and stored for validate to report.
 """
 
@@ -60,7 +61,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         p.add_argument(f"--{sub.replace('_', '-')}", dest=f"m_{sub}", choices=("pm", "gp", "both"),
                        default="both", help=f"method(s) for {sub}")
     p.add_argument("--fly", action="append", default=[], metavar="SUB=METHOD",
-                   help="what the model flies when both are fitted (default roll/pitch/yaw_rate=pm, thrust=gp)")
+                   help="what the model flies when both are fitted: pm, gp, or auto (default: the one with the "
+                        "lower free-run RMSE; the thesis's hybrid is --fly thrust=gp with pm elsewhere)")
     p.add_argument("--thrust-pm", choices=("static", "fopdt"), default="static",
                    help="process model for thrust (the thesis: static gain)")
     p.add_argument("--gp-n-max", type=int, default=1000, help="exact-GP training rows (thinned evenly in time)")
@@ -82,12 +84,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     sel = selection_from_args(args)
-    fly = {"roll": "pm", "pitch": "pm", "yaw_rate": "pm", "thrust": "gp"}
+    fly = {s: "auto" for s in SUBSYSTEMS}
     for item in args.fly:
         sub, _, method = item.partition("=")
         sub = sub.replace("-", "_")
-        if sub not in SUBSYSTEMS or method not in ("pm", "gp"):
-            raise CliError(f"--fly expects SUB=pm|gp with SUB in {', '.join(SUBSYSTEMS)}, got {item!r}")
+        if sub not in SUBSYSTEMS or method not in ("pm", "gp", "auto"):
+            raise CliError(f"--fly expects SUB=pm|gp|auto with SUB in {', '.join(SUBSYSTEMS)}, got {item!r}")
         fly[sub] = method
     methods = {sub: getattr(args, f"m_{sub}") for sub in SUBSYSTEMS}
     for sub, m in methods.items():

@@ -17,7 +17,7 @@ from ground.flightlog import FlightLog, MissingSignals
 from ground.identify import INPUT, OUTPUT, Uniform, uniform_from_log
 
 # what identification reads, when present
-WANTED = (*INPUT.values(), *OUTPUT.values(), "yaw_rad", "p_rad_s", "q_rad_s", "r_rad_s", "fz_frd_m_s2",
+WANTED = (*INPUT.values(), *OUTPUT.values(), "yaw_rad", "p_rad_s", "q_rad_s", "r_rad_s", "fx_frd_m_s2", "fy_frd_m_s2", "fz_frd_m_s2",
           "vx_ned_m_s", "vy_ned_m_s", "vz_ned_m_s", "ax_ned_m_s2", "ay_ned_m_s2", "az_ned_m_s2")
 
 

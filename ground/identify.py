@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Sequence
 
 import numpy as np
@@ -114,8 +114,9 @@ def uniform_from_log(log: FlightLog, rate_hz: float | None = None) -> Uniform:
 
 
 def derive_signals(u: Uniform, mass_kg: float | None = None) -> Uniform:
-    """Fill derivable subsystem outputs: Euler yaw rate from body rates (or from yaw), and
-    thrust [N] from the accelerometer (T ≈ -m f_z; m is then a scale choice)."""
+    """Fill derivable subsystem outputs: Euler yaw rate from body rates (or from yaw), world
+    accelerations from accelerometer + attitude, and thrust [N] from the accelerometer
+    (T ≈ -m f_z; m is then a scale choice)."""
     cols = dict(u.cols)
     if "yaw_rate_rad_s" not in cols:
         if all(k in cols for k in ("roll_rad", "pitch_rad", "p_rad_s", "q_rad_s", "r_rad_s")):
@@ -125,6 +126,14 @@ def derive_signals(u: Uniform, mass_kg: float | None = None) -> Uniform:
                                          cols["q_rad_s"], cols["r_rad_s"])])
         elif "yaw_rad" in cols and len(u) > 2:
             cols["yaw_rate_rad_s"] = np.gradient(np.unwrap(cols["yaw_rad"]), u.t_s)
+    acc = ("ax_ned_m_s2", "ay_ned_m_s2", "az_ned_m_s2")
+    imu = ("roll_rad", "pitch_rad", "yaw_rad", "fx_frd_m_s2", "fy_frd_m_s2", "fz_frd_m_s2")
+    if not all(k in cols for k in acc) and all(k in cols for k in imu):
+        # world accelerations from accelerometer + attitude (a tlog has no others)
+        a = frames.accel_ned_from_specific_force_array(np.stack([cols[k] for k in imu[:3]], axis=-1),
+                                                       np.stack([cols[k] for k in imu[3:]], axis=-1))
+        for i, k in enumerate(acc):
+            cols.setdefault(k, a[:, i])
     if "thrust_n" not in cols and "fz_frd_m_s2" in cols:
         m = mass_kg if mass_kg is not None else float(u.meta.get("mass_kg", 1.0))
         cols["thrust_n"] = -m * cols["fz_frd_m_s2"]
@@ -382,11 +391,15 @@ def simulate_subsystem(sub: Any, use: str, u: np.ndarray, y: np.ndarray, dt_s: f
 # ------------------------------------------------------------------ the whole hybrid model
 
 
+# What the thesis's final simulator flies: process models for attitude, a GP for thrust.
+THESIS_HYBRID = {"roll": "pm", "pitch": "pm", "yaw_rate": "pm", "thrust": "gp"}
+
+
 @dataclass(frozen=True)
 class FitOptions:
     methods: dict[str, str] = field(default_factory=lambda: {s: "both" for s in SUBSYSTEMS})  # pm|gp|both
-    fly: dict[str, str] = field(default_factory=lambda: {"roll": "pm", "pitch": "pm", "yaw_rate": "pm",
-                                                         "thrust": "gp"})  # the thesis's hybrid
+    # pm | gp | auto (the lower free-run RMSE); THESIS_HYBRID is the thesis's choice
+    fly: dict[str, str] = field(default_factory=lambda: {s: "auto" for s in SUBSYSTEMS})
     thrust_pm: str = "static"  # static (thesis) or fopdt
     mass_kg: float | None = None  # default: the flights' meta mass_kg, else 1 kg
     lags: int = 2
@@ -463,16 +476,26 @@ def fit_hybrid(flights: Sequence[Uniform], opts: FitOptions | None = None,
                          "sample_time_s": g.dt_s, "lags": g.model.lags, "holdout_rmse": scores}
             progress(f"  gp  N={g.n_train}  free-run RMSE {g.rmse:.4g} {UNIT[sub]}")
         keep_pm = method in ("pm", "both")
-        fly = opts.fly.get(sub, "pm")
+        fly = opts.fly.get(sub, "auto")
+        if fly == "auto":  # fly what reproduces this flight better in free run
+            fly = "gp" if gp is not None and row["gp"]["rmse"] < pm.rmse else "pm"
         if fly == "gp" and gp is None:
             fly = "pm"
         if fly == "pm" and not keep_pm:
             fly = "gp"
+        row["flies"] = fly
         subs[sub] = Subsystem(fly, pm.model if keep_pm or fly == "pm" else None, gp, gp_dt, arx.model)
         summary.rows[sub] = row
     cfg = HybridConfig(**subs, mass_kg=mass, tilt_max_rad=opts.tilt_max_rad,
                        yaw_rate_max_rad_s=opts.yaw_rate_max_rad_s, name=name, notes=notes)
-    return HybridVehicle(cfg), summary
+    vehicle = HybridVehicle(cfg)
+    if not 0.0 < vehicle.hover_thrust_norm < 1.0 and subs["thrust"].use == "gp" and subs["thrust"].pm is not None:
+        # A GP that cannot balance gravity anywhere in 0..1 would give an unflyable model.
+        progress(f"  thrust GP gives no hover thrust in (0, 1) ({vehicle.hover_thrust_norm:.3f}): flying the PM")
+        cfg = replace(cfg, thrust=replace(subs["thrust"], use="pm"))
+        summary.rows["thrust"]["flies"] = "pm"
+        vehicle = HybridVehicle(cfg)
+    return vehicle, summary
 
 
 def select_gp(data, dt: float, td_s: float, candidates, opts: FitOptions, rng: np.random.Generator,

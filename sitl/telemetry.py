@@ -23,7 +23,7 @@ STREAMS: tuple[tuple[str, str, float, int], ...] = (
     ("GPS_RAW_INT", "GPS", 5.0, 2),
     ("HIGHRES_IMU", "IMU", 50.0, 1),
     ("VFR_HUD", "HUD", 10.0, 11),
-    ("ATTITUDE_TARGET", "ATGT", 10.0, 4),
+    ("ATTITUDE_TARGET", "ATGT", 50.0, 4),  # the pilot command: logged at the response rate for identification
     ("RC_CHANNELS", "RC", 5.0, 3),
     ("SERVO_OUTPUT_RAW", "SERVO", 10.0, 3),
     ("BATTERY_STATUS", "BATT", 1.0, 12),

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ground.identify import FitOptions, fit_hybrid, stderr_progress, uniform_from_log
+from ground.identify import THESIS_HYBRID, FitOptions, fit_hybrid, stderr_progress, uniform_from_log
 from ground.validate import THESIS, validate
 from models.experiment import NoiseSpec, standard_flights
 
@@ -34,7 +34,7 @@ def synthetic(noise: NoiseSpec | None, duration_s: float, seed: int) -> dict:
     flights = standard_flights(duration_s, 100.0, noise, seed)
     ident = [uniform_from_log(f) for k, f in flights.items() if k.startswith("ident_")]
     t0 = time.perf_counter()
-    vehicle, summary = fit_hybrid(ident, FitOptions(seed=seed), stderr_progress)
+    vehicle, summary = fit_hybrid(ident, FitOptions(seed=seed, fly=THESIS_HYBRID), stderr_progress)
     fit_s = time.perf_counter() - t0
     rep = validate(vehicle, uniform_from_log(flights["validation"]))
     out = rep.to_json()
@@ -53,7 +53,7 @@ def real(path: Path, seed: int) -> dict:
     a = load([path], Selection(**sel, half="first"))
     b = load([path], Selection(**sel, half="second"))
     t0 = time.perf_counter()
-    vehicle, summary = fit_hybrid(a, FitOptions(mass_kg=0.5, seed=seed), stderr_progress)
+    vehicle, summary = fit_hybrid(a, FitOptions(mass_kg=0.5, seed=seed, fly=THESIS_HYBRID), stderr_progress)
     fit_s = time.perf_counter() - t0
     rep = validate(vehicle, b)
     print(rep.text())
