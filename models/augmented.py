@@ -61,37 +61,13 @@ class AugmentedVehicle:
 
 def reanchor(model, pos_ned_m: tuple, vel_ned_m_s: tuple, yaw_rad: float) -> bool:
     """Move a model's position, velocity and heading, keeping roll, pitch, rates, controller
-    and actuator state; False when the model offers no way to.
-
-    These are the integrals that drift when a model is flown open loop on a flight's
-    commands; a full `reset` would also clear the autopilot's integrators. Uses the model's
-    own `reanchor(pos, vel, yaw)` when it has one, else the known state layout of the
-    project's models (physics, hybrid) -- they should grow a public `reanchor`.
-    """
-    pos = tuple(float(v) for v in pos_ned_m)
-    vel = tuple(float(v) for v in vel_ned_m_s)
-    if hasattr(model, "reanchor"):
-        model.reanchor(pos, vel, float(yaw_rad))
-        return True
-    from models.physics_vehicle import PhysicsVehicle
-
-    if isinstance(model, PhysicsVehicle):
-        s = model.plant_state
-        d_yaw = float(yaw_rad) - frames.euler_from_quat(s.q_wxyz)[2]
-        q = frames.quat_normalize(frames.quat_mul(frames.quat_from_euler(0.0, 0.0, d_yaw), s.q_wxyz))
-        model._plant = s._replace(pos_ned_m=pos, vel_ned_m_s=vel, q_wxyz=q)
-        model._state = model._snapshot(model._plant)
-        return True
-    try:
-        from models.hybrid import HybridVehicle
-    except ImportError:  # pragma: no cover - the hybrid model is optional
+    and actuator state (these are the integrals that drift when a model is flown open loop on
+    a flight's commands; a full `reset` would also clear the autopilot's integrators).
+    Uses the model's own `reanchor`; False when it has none."""
+    if not hasattr(model, "reanchor"):
         return False
-    if isinstance(model, HybridVehicle):
-        model._pos, model._vel = pos, vel
-        model._att = (model._att[0], model._att[1], float(yaw_rad))
-        model._state = model._snapshot(model._acc(), (0.0, 0.0, model._yaw_rate), False)
-        return True
-    return False
+    model.reanchor(tuple(float(v) for v in pos_ned_m), tuple(float(v) for v in vel_ned_m_s), float(yaw_rad))
+    return True
 
 
 class EffectOverlay:

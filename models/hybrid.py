@@ -27,7 +27,8 @@ from typing import Any
 from models import frames
 from models.arx import Arx
 from models.process import Fopdt, FopdtStepper, StaticGain
-from models.schema import Fields, SchemaError, check_document
+from models.effects import Effect, EffectContext, EffectSet, apply_forces, effects_from_list
+from models.schema import Fields, SchemaError, open_document
 from models.vehicle import GRAVITY_M_S2, PilotCommand, VehicleState
 
 KIND = "hybrid"
@@ -235,10 +236,13 @@ class HybridConfig:
 class HybridVehicle:
     """Implements models.vehicle.VehicleModel with identified subsystems."""
 
-    def __init__(self, config: HybridConfig):
+    def __init__(self, config: HybridConfig, effects: tuple[Effect, ...] = ()):
         self.config = c = config
         self._g = c.gravity_m_s2
         self._inv_m = 1.0 / c.mass_kg
+        # Physical effects added by the discrepancy workflow (models/effects.py): command
+        # filters before the subsystems, force terms in the kinematics.
+        self.effects = EffectSet(tuple(effects))
         self._hover = self._solve_hover()
         self.reset()
 
@@ -255,11 +259,24 @@ class HybridVehicle:
         """A copy flying other methods, e.g. {'roll': 'gp'} or every subsystem 'pm'."""
         c = self.config
         subs = {n: replace(c.subsystem(n), use=use.get(n, c.subsystem(n).use)) for n in SUBSYSTEMS}
-        return HybridVehicle(replace(c, **subs))
+        return HybridVehicle(replace(c, **subs), self.effects.effects)
+
+    def with_effects(self, effects: tuple[Effect, ...]) -> "HybridVehicle":
+        """A copy with `effects` added to its own."""
+        return HybridVehicle(self.config, self.effects.effects + tuple(effects))
+
+    def reanchor(self, pos_ned_m: tuple, vel_ned_m_s: tuple, yaw_rad: float) -> None:
+        """Move position, velocity and heading (the integrals that drift in open-loop replay),
+        keeping attitude, rates and the subsystems' state."""
+        self._pos = tuple(float(v) for v in pos_ned_m)
+        self._vel = tuple(float(v) for v in vel_ned_m_s)
+        self._att = (self._att[0], self._att[1], float(yaw_rad))
+        self._state = self._snapshot(self._acc(), (0.0, 0.0, self._yaw_rate), False)
 
     def reset(self, initial_state: VehicleState | None = None) -> VehicleState:
         c = self.config
         s = initial_state or VehicleState()
+        self.effects.reset()
         self._runners = {n: make_runner(c.subsystem(n)) for n in SUBSYSTEMS}
         roll, pitch, yaw = s.euler_rad
         airborne = s.pos_ned_m[2] < 0.0 or not s.on_ground
@@ -286,6 +303,8 @@ class HybridVehicle:
     def step(self, cmd: PilotCommand, dt: float) -> VehicleState:
         c, r = self.config, self._runners
         g = self._g
+        if self.effects.filters:
+            cmd = self.effects.filter_command(cmd, dt)
         tmax, ymax = c.tilt_max_rad, c.yaw_rate_max_rad_s
         thrust_in = cmd.thrust_norm if cmd.thrust_norm == cmd.thrust_norm else 0.0
         thrust_in = 0.0 if thrust_in < 0.0 else 1.0 if thrust_in > 1.0 else thrust_in
@@ -332,8 +351,14 @@ class HybridVehicle:
     # -- helpers --------------------------------------------------------------------------
     def _acc(self) -> frames.Vec3:
         q = frames.quat_from_euler(*self._att)
-        fx, fy, fz = frames.quat_rotate(q, (0.0, 0.0, -self._thrust * self._inv_m))
-        return (fx, fy, fz + self._g)
+        a_t = self._thrust * self._inv_m
+        ex = ey = ez = 0.0
+        if self.effects.force_effects:
+            scale, (ex, ey, ez) = apply_forces(self.effects.force_effects,
+                                               EffectContext(self._pos, self._vel, q, a_t))
+            a_t *= scale
+        fx, fy, fz = frames.quat_rotate(q, (0.0, 0.0, -a_t))
+        return (fx + ex, fy + ey, fz + self._g + ez)
 
     def _snapshot(self, acc: frames.Vec3, euler_dot: frames.Vec3, on_ground: bool) -> VehicleState:
         att = self._att
@@ -373,16 +398,12 @@ class HybridVehicle:
             "mass_kg": float(c.mass_kg), "gravity_m_s2": float(c.gravity_m_s2),
             "tilt_max_rad": float(c.tilt_max_rad), "yaw_rate_max_rad_s": float(c.yaw_rate_max_rad_s),
             "subsystems": {n: c.subsystem(n).to_dict() for n in SUBSYSTEMS},
+            **({"effects": self.effects.to_list()} if self.effects.effects else {}),
         }
 
     @classmethod
     def from_dict(cls, doc: dict[str, Any], source: str = "<dict>") -> "HybridVehicle":
-        check_document(doc, source, KIND)
-        top = Fields(doc, source)
-        top.get_str("kind")
-        version = top.get_int("schema_version")
-        if version != SCHEMA_VERSION:
-            raise top.error("schema_version", f"is {version}; this version reads {SCHEMA_VERSION}")
+        top = open_document(doc, source, KIND, SCHEMA_VERSION)
         d = HybridConfig.__dataclass_fields__
         name = top.get_str("name", "hybrid")
         notes = top.get_str("notes", "")
@@ -393,9 +414,10 @@ class HybridVehicle:
         sf = top.get_mapping("subsystems")
         subs = {n: Subsystem.from_fields(sf.get_mapping(n), source) for n in SUBSYSTEMS}
         sf.done()
+        effects = effects_from_list(top.get_any("effects", []), source)
         top.done()
         return cls(HybridConfig(**subs, mass_kg=mass, gravity_m_s2=grav, tilt_max_rad=tilt,
-                                yaw_rate_max_rad_s=ymax, name=name, notes=notes))
+                                yaw_rate_max_rad_s=ymax, name=name, notes=notes), effects)
 
 
 def _clamp(v: float, lim: float) -> float:

@@ -66,6 +66,16 @@ class PhysicsVehicle:
         self._state = self._snapshot(self._plant)
         return self._state
 
+    def reanchor(self, pos_ned_m: tuple, vel_ned_m_s: tuple, yaw_rad: float) -> None:
+        """Move position, velocity and heading (the integrals that drift in open-loop replay),
+        keeping roll, pitch, rates, rotor speeds and the controller's state."""
+        s = self._plant
+        d_yaw = float(yaw_rad) - frames.euler_from_quat(s.q_wxyz)[2]
+        q = frames.quat_normalize(frames.quat_mul(frames.quat_from_euler(0.0, 0.0, d_yaw), s.q_wxyz))
+        self._plant = s._replace(pos_ned_m=tuple(float(v) for v in pos_ned_m),
+                                 vel_ned_m_s=tuple(float(v) for v in vel_ned_m_s), q_wxyz=q)
+        self._state = self._snapshot(self._plant)
+
     def with_effects(self, effects: tuple[Effect, ...]) -> "PhysicsVehicle":
         """A copy of this vehicle with `effects` added to its own."""
         return PhysicsVehicle(self.params, self.gains, self.name, self.effects.effects + tuple(effects))
