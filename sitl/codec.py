@@ -85,6 +85,7 @@ SENSOR_RATE_CONTROL, SENSOR_ATTITUDE_STAB, SENSOR_YAW_POSITION = 1024, 2048, 409
 SENSOR_Z_CONTROL, SENSOR_XY_CONTROL, SENSOR_MOTOR_OUTPUTS = 8192, 16384, 32768
 SENSOR_RC_RECEIVER, SENSOR_AHRS, SENSOR_BATTERY = 65536, 0x200000, 0x2000000
 SENSOR_PREARM_CHECK = 0x10000000
+SENSOR_GEOFENCE = 0x100000  # not present; reported healthy so GCSs (MAVProxy) see no "fence breach"
 
 # SET_ATTITUDE_TARGET type_mask
 ATT_IGNORE_ROLL_RATE, ATT_IGNORE_PITCH_RATE, ATT_IGNORE_YAW_RATE = 1, 2, 4
@@ -165,6 +166,7 @@ class AttitudeTarget(NamedTuple):
     target_system: int = 0
     target_component: int = 0
     time_boot_ms: int = 0
+    thrust_body: tuple[float, float, float] | None = None  # MAVLink extension; absent in older dialects
 
 
 def decode_attitude_target(f: dict[str, Any]) -> AttitudeTarget:
@@ -185,8 +187,12 @@ def decode_attitude_target(f: dict[str, Any]) -> AttitudeTarget:
         _finite("SET_ATTITUDE_TARGET.thrust", thrust)
         if not -1.0 <= thrust <= 1.0:
             raise Reject(f"SET_ATTITUDE_TARGET.thrust {thrust} outside -1..1")
+    tb = f.get("thrust_body")
+    thrust_body = tuple(_f(x) for x in tb) if tb is not None else None
+    if mask & ATT_THRUST_BODY_SET and thrust_body is not None:
+        _finite("SET_ATTITUDE_TARGET.thrust_body", *thrust_body)
     return AttitudeTarget(mask, q, rates, thrust, int(f["target_system"]), int(f["target_component"]),
-                          int(f["time_boot_ms"]))
+                          int(f["time_boot_ms"]), thrust_body)
 
 
 def encode_attitude_target_cmd(v: AttitudeTarget) -> Msg:

@@ -79,7 +79,8 @@ def load_script(path: str | Path, system_id: int) -> list[ScriptEvent]:
 
 
 def _finite_state(s: VehicleState) -> bool:
-    return all(math.isfinite(v) for v in (*s.pos_ned_m, *s.vel_ned_m_s, *s.q_wxyz, *s.omega_frd_rad_s, s.thrust_n))
+    # one NaN/inf anywhere makes the sum non-finite (so does a blow-up past 1e308: also a reset)
+    return math.isfinite(sum(s.pos_ned_m) + sum(s.vel_ned_m_s) + sum(s.q_wxyz) + sum(s.omega_frd_rad_s) + s.thrust_n)
 
 
 class Emulator:
@@ -109,6 +110,7 @@ class Emulator:
         if cfg.params_file and Path(cfg.params_file).exists():
             for problem in self.params.load(cfg.params_file):
                 self.vehicle.status(codec.MAV_SEVERITY_WARNING, problem)
+        self.vehicle.boot()
         self.log = TlogWriter(cfg.log, overwrite=True) if cfg.log else None
         self.script = load_script(cfg.script, cfg.system_id) if cfg.script else []
         self._script_i = 0
@@ -120,6 +122,7 @@ class Emulator:
         self.last_handler_error = ""
         self.busy_frac = 0.0
         self._stop = threading.Event()
+        self.jitter_s: list[float] | None = None  # set to a list to record each tick's start lateness
         self._rotor_max = float(getattr(getattr(model, "params", None), "rotor_speed_max_rad_s", 1000.0))
 
     # ------------------------------------------------------------------ output
@@ -187,10 +190,10 @@ class Emulator:
         enabled = present
         if not v.armed:
             enabled &= ~codec.SENSOR_MOTOR_OUTPUTS
-        health = present
+        health = present | codec.SENSOR_GEOFENCE
         if v.stick_input() is None:
             health &= ~codec.SENSOR_RC_RECEIVER
-        if v.prearm_problems():
+        if v.p["ARMING_CHECK"] and v.prearm_problems():
             health &= ~codec.SENSOR_PREARM_CHECK
         return present, enabled, health
 
@@ -354,6 +357,8 @@ class Emulator:
                     self.busy_frac = min(1.0, busy / (now - window_start))
                     busy, window_start = 0.0, now
                 self.clock.wait_for_next()
+                if self.jitter_s is not None:
+                    self.jitter_s.append(self.clock.last_jitter_s)
 
     def stop(self) -> None:
         self._stop.set()

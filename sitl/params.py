@@ -38,6 +38,7 @@ class ParamDef:
 def _behaviour(personality: str) -> list[ParamDef]:
     ap = personality == "ardupilot"
     defs = [
+        ParamDef("ARMING_CHECK", I32, 1, 0, 1, "0 = skip the pre-arm checks (as a force arm does)"),
         ParamDef("SYSID_MYGCS", I16, 255 if ap else 0, 0, 255, "RC override accepted only from this sysid (0 = any)"),
         ParamDef("RCMAP_ROLL", I8, 1, 1, 8, "RC channel of roll"),
         ParamDef("RCMAP_PITCH", I8, 2, 1, 8, "RC channel of pitch"),
@@ -69,6 +70,9 @@ def _behaviour(personality: str) -> list[ParamDef]:
     ]
     if ap:
         defs += [
+            # ArduCopter boots in STABILIZE (0) behind a radio; with no radio here, GUIDED is the
+            # mode a GCS/API can arm and fly in at once (MAVSDK examples, MAVProxy 'arm throttle')
+            ParamDef("INITIAL_MODE", I8, 4, 0, 20, "mode at boot (ArduCopter mode number)"),
             ParamDef("TKOFF_ALT_M", F, 2.5, 0.5, 100.0, "takeoff altitude when NAV_TAKEOFF gives none"),
             ParamDef("GUID_TIMEOUT", F, 3.0, 0.1, 5.0, "s without an attitude/velocity target -> level+hold"),
             ParamDef("GUID_OPTIONS", I32, 0, 0, 0xFFFF, "bit 3 (8): SET_ATTITUDE_TARGET thrust is thrust, not climb rate"),

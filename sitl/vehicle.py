@@ -114,6 +114,13 @@ class Vehicle:
         self._last_reject = ""
         params.observers.append(self._param_changed)
 
+    def boot(self) -> None:
+        """Enter the boot mode once the parameters are final (ArduPilot INITIAL_MODE)."""
+        if "INITIAL_MODE" in self.p:
+            mode = self.pers.decode_mode(int(self.p["INITIAL_MODE"]))
+            if mode is not None and mode != Mode.AUTO:
+                self.mode = mode
+
     # ------------------------------------------------------------------ helpers
     def _position_gains(self) -> PositionGains:
         d = PositionGains()
@@ -222,7 +229,7 @@ class Vehicle:
     def arm(self, force: bool) -> str | None:
         if self.armed:
             return None
-        problems = [] if force else self.prearm_problems()
+        problems = [] if force or not self.p["ARMING_CHECK"] else self.prearm_problems()
         if problems:
             return problems[0]
         self.armed = True
@@ -904,8 +911,8 @@ class Vehicle:
             thrust = None
         else:
             th = a.thrust
-            if m & codec.ATT_THRUST_BODY_SET and getattr(a, "thrust_body", None):
-                th = -a.thrust_body[2]  # pragma: no cover (dialect without the field)
+            if m & codec.ATT_THRUST_BODY_SET and a.thrust_body is not None:
+                th = -a.thrust_body[2]  # body FRD: thrust points up = negative z
             thrust = max(0.0, min(1.0, th))
             climb = 0.0
         if thrust is None:
