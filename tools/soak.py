@@ -89,12 +89,19 @@ class Watched(Vehicle):
         self.samples = 0
         self.sys_status = None
         self.stop_event = stop
+        self.watching = False  # set once the unneeded streams are off (a startup burst is the client's)
+        self.drops_at_watch = 0
         super().__init__(connect, wall_timeout_s=120.0)
         try:
             self.m.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
         except (OSError, AttributeError):
             pass
         self.local_port = self.m.port.getsockname()[1]
+
+    def drain_backlog(self) -> None:
+        """Consume what queued while the full telemetry set was still on."""
+        while self.m.recv_match(blocking=False) is not None:
+            pass
 
     def recv(self):
         if self.stop_event.is_set():
@@ -103,7 +110,7 @@ class Watched(Vehicle):
         if msg is None:
             return None
         t = msg.get_type()
-        if t in PERIOD_MS and msg.get_srcComponent() == 1:
+        if t in PERIOD_MS and msg.get_srcComponent() == 1 and self.watching:
             self.samples += 1
             prev = self.last_ms.get(t)
             if prev is not None and msg.time_boot_ms - prev > 2 * PERIOD_MS[t]:
@@ -123,6 +130,8 @@ def fly_missions(port: int, stop: threading.Event, out: dict, rng: random.Random
                                       getattr(M, f"MAVLINK_MSG_ID_{name}"), -1, 0, 0, 0, 0, 0)
         v.m.mav.command_long_send(*v.target, M.MAV_CMD_REQUEST_MESSAGE, 0, 242, 0, 0, 0, 0, 0, 0)
         home = v.wait("HOME_POSITION", sim_s=10)
+        v.drain_backlog()
+        v.drops_at_watch, v.watching = udp_drops(v.local_port), True
         lat0, lon0, alt0 = home.latitude / 1e7, home.longitude / 1e7, home.altitude / 1000
         rel = M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
         while not stop.is_set():
@@ -292,7 +301,7 @@ def run_soak(seconds: float, lockstep: bool, speedup: float, flood_hz: float, se
         "last_mission_s": mission.get("mission_s"), "landing_error_m": mission.get("landing_error_m"),
         "telemetry_samples": getattr(v, "samples", 0), "gaps": len(getattr(v, "gaps", [])),
         "first_gaps": getattr(v, "gaps", [])[:5],
-        "client_socket_drops": udp_drops(v.local_port) if v is not None else None,
+        "client_socket_drops": udp_drops(v.local_port) - v.drops_at_watch if v is not None else None,
         "rss_start_mb": round(warm[0], 2) if warm else None, "rss_end_mb": round(warm[-1], 2) if warm else None,
         "rss_max_mb": round(max(m for _, m in rss), 2) if rss else None, "rss_growth_mb": round(growth, 2),
         "flood_sent": flooder.get("sent", 0), "flood_garbage": flooder.get("garbage", 0),
@@ -322,7 +331,7 @@ def main(argv: list[str] | None = None) -> int:
             ("crashes (floor 0)", r["crashes"]), ("clean SIGTERM exit", r["clean_exit"]),
             ("missions flown", r["missions"]), ("mission error", r["mission_error"] or "-"),
             ("telemetry samples watched", r["telemetry_samples"]), ("gaps > 2 periods (floor 0)", r["gaps"]),
-            ("client socket drops", r["client_socket_drops"]),
+            ("client socket drops while watching", r["client_socket_drops"]),
             ("RSS after warm-up / end / max [MB]", f"{r['rss_start_mb']} / {r['rss_end_mb']} / {r['rss_max_mb']}"),
             (f"RSS growth [MB] (floor < {MEMORY_FLOOR_MB:g})", r["rss_growth_mb"]),
             ("flood datagrams (garbage)", f"{r['flood_sent']} ({r['flood_garbage']})")]
