@@ -342,7 +342,7 @@ def fit_gp(data: Sequence[tuple[np.ndarray, np.ndarray]], dt_s: float, lags: int
     t = np.concatenate([p[1] for p in parts])
     if sparse_inducing:
         gp = SparseGP(min(sparse_inducing, len(t)), "vfe")
-        gp.fit(x, t, restarts=restarts, rng=rng)
+        gp.fit(x, t, restarts=restarts, rng=rng, hyper_subset=hyper_subset)
     else:
         gp = ExactGP()
         if len(t) > n_max:
@@ -435,7 +435,6 @@ def fit_hybrid(flights: Sequence[Uniform], opts: FitOptions | None = None,
     if len(dts) != 1:
         raise ValueError(f"flights have different sample times {sorted(dts)}; resample them to one rate")
     dt = dts.pop()
-    rng = np.random.default_rng(opts.seed)
     summary = FitSummary()
     subs = {}
     for sub in SUBSYSTEMS:
@@ -456,6 +455,8 @@ def fit_hybrid(flights: Sequence[Uniform], opts: FitOptions | None = None,
         gp, gp_dt = None, dt
         if method in ("gp", "both"):
             td = pm.model.td_s if isinstance(pm.model, Fopdt) else 0.0
+            # one stream per subsystem: a subsystem's GP does not change with which others are fitted
+            rng = np.random.default_rng([opts.seed, SUBSYSTEMS.index(sub)])
             g, scores = select_gp(data, dt, td, opts.gp_candidates.get(sub, ((1, opts.lags),)), opts, rng, progress)
             gp, gp_dt = g.model, g.dt_s
             row["gp"] = {"n_train": g.n_train, "rmse": g.rmse, "fit_pct": g.fit_pct, "delay": g.model.delay,
@@ -481,8 +482,8 @@ def select_gp(data, dt: float, td_s: float, candidates, opts: FitOptions, rng: n
     One-step GP-NARX fits are fragile in free run (a map that predicts the next sample well
     can still drift when fed its own outputs), and which rate/lags work depends on the data:
     so each candidate is trained on the first part of every record and judged by free-run
-    simulation, the way validation will judge it, on the held-out last part (time-series
-    hold-out, never shuffled samples).
+    simulation, the way validation will judge it: on the held-out last part (time-series
+    hold-out, never shuffled samples) and on its own training part, keeping the worse.
     """
     from models.hybrid import Subsystem
 
@@ -501,12 +502,13 @@ def select_gp(data, dt: float, td_s: float, candidates, opts: FitOptions, rng: n
             except ValueError:
                 continue
             sub = Subsystem("gp", None, g.model, g.dt_s)
-            yh = np.concatenate([simulate_subsystem(sub, "gp", u, y, dt) for u, y in hold_part])
-            e = rmse(yh, np.concatenate([y for _, y in hold_part]))
+            # the worse of hold-out and training-part free runs: a candidate must neither
+            # generalise badly nor diverge on the data it was trained on
+            e = max(_free_run_rmse(sub, hold_part, dt), _free_run_rmse(sub, fit_part, dt))
             e = e if math.isfinite(e) else math.inf
             key = f"{1 / g.dt_s:g}Hz_L{lags}"
             scores[key] = e
-            progress(f"  gp  candidate {key}: hold-out free-run RMSE {e:.4g}")
+            progress(f"  gp  candidate {key}: free-run RMSE {e:.4g} (worse of hold-out, training part)")
             if best is None or e < best[0]:
                 best = (e, g)
     if best is not None:
@@ -517,6 +519,11 @@ def select_gp(data, dt: float, td_s: float, candidates, opts: FitOptions, rng: n
     g = fit_gp(data, dt, lags, td_s, dec, opts.gp_n_max, opts.gp_hyper_subset, opts.gp_sparse_inducing,
                opts.gp_restarts, rng)
     return g, scores
+
+
+def _free_run_rmse(sub: Any, records, dt: float) -> float:
+    yh = np.concatenate([simulate_subsystem(sub, "gp", u, y, dt) for u, y in records])
+    return rmse(yh, np.concatenate([y for _, y in records]))
 
 
 def _describe(m: Fopdt | StaticGain, se: dict[str, float]) -> str:
