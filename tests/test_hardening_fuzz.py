@@ -23,7 +23,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sitl.config import Endpoint
 from sitl.link import SCRIPT_PEER  # replies to it are dropped, not sent
-from sitl.vehicle import _COMMANDS, Vehicle
+from sitl.commands import _COMMANDS
+from sitl.vehicle import Vehicle
 from test_sitl_support import Gcs, Running, make_emulator
 
 HANDLED = tuple(sorted(Vehicle._handlers))

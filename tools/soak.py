@@ -87,6 +87,8 @@ class Watched(Vehicle):
         self.last_ms: dict[str, int] = {}
         self.gaps: list[dict] = []
         self.samples = 0
+        self.statustexts = 0
+        self.last_text = ""
         self.sys_status = None
         self.stop_event = stop
         self.watching = False  # set once the unneeded streams are off (a startup burst is the client's)
@@ -104,12 +106,25 @@ class Watched(Vehicle):
             pass
 
     def recv(self):
+        """mission_box.Vehicle.recv without printing every STATUSTEXT (hours of missions)."""
         if self.stop_event.is_set():
             raise InterruptedError("soak over")
-        msg = super().recv()
-        if msg is None:
+        if time.monotonic() - getattr(self, "_last_hb", 0.0) > 1.0:
+            self.heartbeat()
+            self._last_hb = time.monotonic()
+        msg = self.m.recv_match(blocking=True, timeout=0.2)
+        if msg is None or msg.get_type() == "BAD_DATA":
             return None
+        if getattr(msg, "time_boot_ms", None) is not None:
+            self.sim_ms = max(self.sim_ms, msg.time_boot_ms)
         t = msg.get_type()
+        if t == "LOCAL_POSITION_NED":
+            self.pos = (msg.x, msg.y, msg.z)
+        elif t == "HEARTBEAT" and msg.get_srcComponent() == 1:
+            self.armed = bool(msg.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
+        elif t == "STATUSTEXT":
+            self.statustexts += 1
+            self.last_text = msg.text
         if t in PERIOD_MS and msg.get_srcComponent() == 1 and self.watching:
             self.samples += 1
             prev = self.last_ms.get(t)
@@ -144,7 +159,16 @@ def fly_missions(port: int, stop: threading.Event, out: dict, rng: random.Random
                 items.append((rel, M.MAV_CMD_NAV_WAYPOINT, 0.5, 0, 0, math.nan, int(round(lat * 1e7)),
                               int(round(lon * 1e7)), alt))
             items.append((rel, M.MAV_CMD_NAV_LAND, 0, 0, 0, math.nan, 0, 0, 0))
-            v.upload(items)
+            for attempt in range(4):
+                try:
+                    v.upload(items)
+                    break
+                except RuntimeError as e:
+                    # lockstep: the upload's 5 s of *simulated* retries can pass while this Python
+                    # client is still reading telemetry; a GCS retries a cancelled upload
+                    if "MAV_MISSION_RESULT 15" not in str(e) or attempt == 3:
+                        raise
+                    out["upload_retries"] = out.get("upload_retries", 0) + 1
             v.set_mode(4, 4, 3)  # GUIDED to arm in
             if v.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) != M.MAV_RESULT_ACCEPTED:
                 raise RuntimeError("arming refused")
@@ -243,6 +267,7 @@ def run_soak(seconds: float, lockstep: bool, speedup: float, flood_hz: float, se
     flooder: dict = {}
     rss: list[tuple[float, float]] = []
     crashes = 0
+    warm_from: int | None = None
     t0 = time.monotonic()
     threads = [threading.Thread(target=fly_missions, args=(port, stop, mission, random.Random(seed)), daemon=True),
                threading.Thread(target=flood, args=(port, stop, flooder, flood_hz, seed + 1), daemon=True)]
@@ -258,6 +283,8 @@ def run_soak(seconds: float, lockstep: bool, speedup: float, flood_hz: float, se
             m = rss_mb(proc.pid)
             if m is not None:
                 rss.append((time.monotonic() - t0, m))
+                if warm_from is None and mission.get("missions", 0) >= 1:
+                    warm_from = len(rss) - 1  # warm-up: one whole mission cycle, every code path run once
             if "error" in mission:
                 break
             if time.monotonic() >= next_report:
@@ -286,7 +313,7 @@ def run_soak(seconds: float, lockstep: bool, speedup: float, flood_hz: float, se
     except (ValueError, IndexError):
         summary = {}
     v = mission.get("vehicle")
-    warm = [m for t, m in rss if t >= min(30.0, 0.1 * seconds)] or [m for _, m in rss]
+    warm = [m for _, m in rss[warm_from:]] if warm_from is not None else [m for _, m in rss]
     growth = (warm[-1] - warm[0]) if len(warm) >= 2 else 0.0
     ss = getattr(v, "sys_status", None)
     rejects = ({"errors_comm": ss.errors_comm, "drop_rate_comm_pct": ss.drop_rate_comm / 100,
@@ -298,7 +325,9 @@ def run_soak(seconds: float, lockstep: bool, speedup: float, flood_hz: float, se
         "speed_x": round(sim_s / wall, 1) if wall else 0.0, "mode": "lockstep" if lockstep else f"{speedup:g}x",
         "crashes": crashes, "clean_exit": clean_exit, "exit_code": proc.returncode,
         "missions": mission.get("missions", 0), "mission_error": mission.get("error"),
+        "upload_retries": mission.get("upload_retries", 0),
         "last_mission_s": mission.get("mission_s"), "landing_error_m": mission.get("landing_error_m"),
+        "statustexts": getattr(v, "statustexts", 0), "last_statustext": getattr(v, "last_text", ""),
         "telemetry_samples": getattr(v, "samples", 0), "gaps": len(getattr(v, "gaps", [])),
         "first_gaps": getattr(v, "gaps", [])[:5],
         "client_socket_drops": udp_drops(v.local_port) - v.drops_at_watch if v is not None else None,
@@ -329,7 +358,8 @@ def main(argv: list[str] | None = None) -> int:
     rows = [("mode", r["mode"]), ("wall time [s]", r["wall_s"]), ("simulated time [s]", r["sim_s"]),
             ("simulated hours", r["sim_hours"]), ("speed (sim/wall)", r["speed_x"]),
             ("crashes (floor 0)", r["crashes"]), ("clean SIGTERM exit", r["clean_exit"]),
-            ("missions flown", r["missions"]), ("mission error", r["mission_error"] or "-"),
+            ("missions flown", r["missions"]), ("cancelled uploads retried", r["upload_retries"]),
+            ("mission error", r["mission_error"] or "-"),
             ("telemetry samples watched", r["telemetry_samples"]), ("gaps > 2 periods (floor 0)", r["gaps"]),
             ("client socket drops while watching", r["client_socket_drops"]),
             ("RSS after warm-up / end / max [MB]", f"{r['rss_start_mb']} / {r['rss_end_mb']} / {r['rss_max_mb']}"),
@@ -338,6 +368,7 @@ def main(argv: list[str] | None = None) -> int:
     rows += [(f"SYS_STATUS {k}", v) for k, v in r["rejects"].items()]
     rows += [(f"emulator {k}", v) for k, v in r["emulator"].items()]
     rows.append(("landing error of last mission [m]", r["landing_error_m"]))
+    rows.append(("STATUSTEXT received (last)", f"{r['statustexts']} ({r['last_statustext']})"))
     width = max(len(k) for k, _ in rows)
     for k, v in rows:
         print(f"{k:<{width}}  {v}")
