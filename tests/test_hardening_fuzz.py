@@ -28,6 +28,7 @@ from sitl.vehicle import Vehicle
 from test_sitl_support import Gcs, Running, make_emulator
 
 HANDLED = tuple(sorted(Vehicle._handlers))
+DELIVERED: set[str] = set()  # message types the property test managed to encode and feed
 COMMANDS = tuple(sorted(_COMMANDS))
 SYSID = 1
 
@@ -165,7 +166,8 @@ def test_arbitrary_messages_of_every_handled_type(rig, batch):
     for (name, values), src, mission_first in batch:
         if mission_first and name.startswith("MISSION_ITEM"):  # items only count inside an upload
             rig.feed("MISSION_COUNT", (SYSID, 1, 3, 0, 0), (255, 190))
-        rig.feed(name, values, src)
+        if rig.feed(name, values, src):
+            DELIVERED.add(name)
         rig.steps(2)
     rig.steps(40)  # 0.1 s of simulated time: 5 ATTITUDE at the default 50 Hz
     assert emu.handler_errors == errors0, emu.last_handler_error
@@ -176,12 +178,12 @@ def test_arbitrary_messages_of_every_handled_type(rig, batch):
     assert all(math.isfinite(x) for m in att for x in (m.roll, m.pitch, m.yaw, m.rollspeed, m.pitchspeed, m.yawspeed))
 
 
-def test_fuzz_reached_every_handler(rig):
-    """The generator really produces every handled type (guards against a strategy that
-    silently fails to encode some message)."""
-    # runs after the property test in this module: the link counted what it parsed
-    seen = set(rig.emu.link.stats.by_name)
-    assert set(HANDLED) <= seen, sorted(set(HANDLED) - seen)
+def test_fuzz_reached_every_handler():
+    """The generator really delivered every handled type (guards against a strategy that
+    silently fails to encode some message). Runs after the property test in this module."""
+    if not DELIVERED:
+        pytest.skip("needs test_arbitrary_messages_of_every_handled_type in the same run")
+    assert set(HANDLED) <= DELIVERED, sorted(set(HANDLED) - DELIVERED)
 
 
 # ---------------------------------------------------------------- byte level, over real UDP
