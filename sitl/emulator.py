@@ -31,6 +31,7 @@ from sitl.link import SCRIPT_PEER, Packer, UdpLink, complete_fields, message_nam
 from sitl.personality import PERSONALITIES, Mode
 from sitl.vehicle import Vehicle
 
+INT32_MAX = 2**31 - 1
 LOCKSTEP_EPOCH_UNIX_S = 1_767_225_600  # 2026-01-01: SYSTEM_TIME base when no wall clock is used
 PARAMS_PER_TICK = 8
 SCRIPT_KIND = "sitl_script"
@@ -154,8 +155,10 @@ class Emulator:
             return codec.MAV_RESULT_DENIED
         if interval_us is None:  # GET_MESSAGE_INTERVAL
             hz = self.sched.rate_hz_of(peer, name)
-            self.send(codec.message_interval(msg_id, int(round(1e6 / hz)) if hz > 0 else -1), peer)
+            self.send(codec.message_interval(msg_id, min(int(round(1e6 / hz)), INT32_MAX) if hz > 0 else -1), peer)
             return codec.MAV_RESULT_ACCEPTED
+        if interval_us > INT32_MAX:  # MESSAGE_INTERVAL.interval_us is int32: not representable
+            return codec.MAV_RESULT_DENIED
         if interval_us == -1:
             self.sched.set_rate(peer, name, 0.0)
         elif interval_us == 0:
@@ -351,6 +354,7 @@ class Emulator:
         if not _finite_state(state):  # a model blew up: never let NaN reach the wire
             self.nonfinite_steps += 1
             state = v.model.reset(v.state)
+            v.model_fault()
         v.after_step(state)
         self.battery = battery.step(self.battery, battery.current_for_thrust(cmd.thrust_norm, v.armed), self.dt)
         tick = self.clock.advance()

@@ -81,6 +81,7 @@ class Vehicle(FlightModes, Commands):
         self._idle_since: float | None = None
         self.flying_intent = False  # a takeoff/climb was commanded since landing
         self.rc_failsafe = False
+        self.model_fault_active = False
         self.gcs_failsafe = False
         self.target_failsafe = False
         self.last_gcs_heartbeat: float | None = None
@@ -543,9 +544,27 @@ class Vehicle(FlightModes, Commands):
                 else:
                     self._failsafe_action(act)
 
+    def model_fault(self) -> None:
+        """The model produced a non-finite state (the emulator reset it to the last good one):
+        say so and make the vehicle safe -- land when flying, disarm on the ground."""
+        if not self.model_fault_active:
+            self.model_fault_active = True
+            self.status(codec.MAV_SEVERITY_CRITICAL, "Model fault: non-finite state, model reset")
+        if self.armed and self.landed:
+            self.disarm(force=True, reason=" (model fault)")
+        elif self.armed and self.mode != Mode.LAND:
+            self.set_mode(Mode.LAND, " (model fault)")
+
     def _failsafe_action(self, act: int) -> None:
         if act == P.FS_HOLD:
-            self.set_mode(self.pers.hold_mode(), " (failsafe)")
+            if self.pers.name == "ardupilot" and self.stick_input() is None and not self.rc_failsafe:
+                # LOITER is a stick mode: with no RC it would fall straight into the RC
+                # failsafe (and land). Hold here in GUIDED instead, as ArduPilot's BRAKE does.
+                # (Already in RC failsafe, LOITER holds on centred sticks.)
+                self.set_mode(Mode.GUIDED, " (failsafe hold)")
+                self.setpoint = Setpoint("position", self.t, self._here_target())
+            else:
+                self.set_mode(self.pers.hold_mode(), " (failsafe)")
         elif act == P.FS_LAND:
             self.set_mode(Mode.LAND, " (failsafe)")
         elif act == P.FS_RTL:

@@ -12,7 +12,7 @@
 
 The identification flights run at 1x real time: `mavquad record` stamps packets with the
 wall clock and ground.readers falls back to those stamps when the vehicle clock runs faster
-than real time (see the xfail test at the end and the hardening report).
+than real time (see the clock test at the end).
 """
 
 from __future__ import annotations
@@ -199,10 +199,6 @@ def test_identify_validate_and_fly_the_fitted_model(tmp_path):
         {sub: rmse(other[sub], phys[sub]) for sub in SUBS}
 
 
-@pytest.mark.xfail(strict=True, reason="ground bug: ground/readers/tlog_reader.py _Clock.times() falls back to the "
-                   "recorder's receive (wall) time when the vehicle clock differs from it by > 1 s, so a log of "
-                   "an emulator run with --speedup N (recorded by mavquad record, or by the tools' --tlog) comes "
-                   "out N times too short; fitting it gives dead times and lags N times too small")
 @pytest.mark.timeout(60)
 def test_log_of_a_sped_up_emulator_keeps_the_vehicle_clock(tmp_path):
     out = tmp_path / "fast.tlog"

@@ -122,17 +122,16 @@ def _hover_ok(b: Bench, alt: float) -> None:
 
 # ---------------------------------------------------------------- GCS heartbeat loss
 
-@pytest.mark.xfail(strict=True, reason="sitl bug: ArduPilot personality, FS_GCS_ACT=1 (documented 'hold') switches "
-                   "to LOITER, a stick mode; with no RC override (a GCS-only user) the RC-loss failsafe fires on "
-                   "the next tick and FS_RC_ACT (default LAND) lands and disarms: 'hold' does not hold")
 def test_gcs_loss_hold_keeps_position(bench_factory):
+    """FS_GCS_ACT 1 (hold) with no RC: the vehicle holds where it is and stays armed."""
     b = bench_factory(params={"FS_GCS_ACT": 1, "FS_GCS_TIMEOUT": 2.0})
     b.take_off(4.0)
     dt = b.run(5.0, until=lambda: b.v.gcs_failsafe)  # heartbeats stop
     assert 1.9 <= dt <= 2.2
-    assert b.v.mode == Mode.LOITER and any("GCS heartbeat lost" in t for t in b.texts)
+    # no RC behind it: LOITER (a stick mode) would fall into the RC failsafe, so it holds in GUIDED
+    assert b.v.mode == Mode.GUIDED and any("GCS heartbeat lost" in t for t in b.texts)
     b.run(10.0)
-    _hover_ok(b, 4.0)  # LOITER with no pilot: centred sticks hold
+    _hover_ok(b, 4.0)
     b.heartbeat()
     b.run(0.1)
     assert not b.v.gcs_failsafe and any("GCS heartbeat regained" in t for t in b.texts)
@@ -286,9 +285,6 @@ def test_a_non_finite_model_never_reaches_the_wire_and_the_loop_keeps_going(benc
     assert emu.clock.tick == t0 + 400 and emu.handler_errors == 0
 
 
-@pytest.mark.xfail(strict=True, reason="sitl bug: emulator.step() resets a model that returned a non-finite "
-                   "state to the last good state and counts it (nonfinite_steps), but sends no STATUSTEXT and "
-                   "does not put the vehicle in a safe state: it stays armed in its mode, frozen in the air")
 def test_a_non_finite_model_puts_the_vehicle_in_a_safe_state_with_a_statustext(bench_factory):
     b = _blown_up_bench(bench_factory)
     assert b.texts and any("model" in t.lower() or "non-finite" in t.lower() for t in b.texts), b.texts

@@ -261,9 +261,6 @@ def test_byte_level_fuzz_over_udp():
         assert g.command(512, 148).result == 0
 
 
-@pytest.mark.xfail(strict=True, reason="sitl bug (found by the fuzz above): GET_MESSAGE_INTERVAL after "
-                   "SET_MESSAGE_INTERVAL with interval > 2**31 us packs MESSAGE_INTERVAL.interval_us (int32) "
-                   "out of range; struct.error escapes the vehicle's handler and no COMMAND_ACK is sent")
 @pytest.mark.parametrize("kind", ["COMMAND_LONG", "COMMAND_INT"])
 def test_get_message_interval_after_a_huge_interval(rig, kind):
     emu = rig.emu

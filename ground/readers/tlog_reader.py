@@ -68,15 +68,18 @@ def vehicle_source(index: TlogIndex) -> tuple[int | None, int | None]:
 
 
 class _Clock:
-    """Receive time -> vehicle time via the offset measured on a reference message.
+    """Receive time -> vehicle time, mapped through a reference message's own clock.
 
-    Receive stamps are Unix µs (~1.7e15): they are made relative to the first record in
-    integers first, so no float rounding (~0.2 µs at that magnitude) enters the times.
+    The map is the reference's (receive, vehicle) time pairs, interpolated, and a straight
+    line outside them: so a vehicle whose clock runs faster than the recorder's (an emulator
+    at --speedup N, or in lockstep) keeps its own time base. Receive stamps are Unix µs
+    (~1.7e15): they are made relative to the first record in integers first, so no float
+    rounding (~0.2 µs at that magnitude) enters the times.
     """
 
     def __init__(self, index: TlogIndex, sysid: int | None, compid: int | None):
         self.t0_us = int(index.t_us[0]) if len(index) else 0
-        self.offset_s: float | None = None
+        self._ref: tuple[np.ndarray, np.ndarray, float, float] | None = None
         self.reference: str | None = None
         for name in ("ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "HIGHRES_IMU", "SCALED_IMU"):
             t_us, _, _, f = decode(index, name, sysid, compid)
@@ -84,20 +87,32 @@ class _Clock:
                 fld, scale = _CLOCK[name]
                 vt = f[fld].astype(float) * scale
                 if np.all(np.diff(vt) >= 0):  # no reboot inside the log
-                    self.offset_s = float(np.median(self._rel(t_us) - vt))
+                    rel = self._rel(t_us)
+                    slope = 1.0
+                    if rel.size >= 2 and rel[-1] - rel[0] > 1.0 and vt[-1] > vt[0]:
+                        slope = float((vt[-1] - vt[0]) / (rel[-1] - rel[0]))
+                    offset = float(np.median(vt - slope * rel))
+                    self._ref = (rel, vt, slope, offset)
                     self.reference = name
                 break
-        self.base = "vehicle clock" if self.offset_s is not None else "receive time"
+        self.base = "vehicle clock" if self._ref is not None else "receive time"
 
     def _rel(self, t_us: np.ndarray) -> np.ndarray:
         return (t_us.astype(np.int64) - self.t0_us).astype(float) * 1e-6
 
     def receive(self, t_us: np.ndarray) -> np.ndarray:
-        return self._rel(t_us) - (self.offset_s or 0.0)
+        rel = self._rel(t_us)
+        if self._ref is None:
+            return rel
+        ref_rel, ref_vt, slope, offset = self._ref
+        out = np.interp(rel, ref_rel, ref_vt)
+        outside = (rel < ref_rel[0]) | (rel > ref_rel[-1])
+        out[outside] = offset + slope * rel[outside]
+        return out
 
     def times(self, name: str, t_us: np.ndarray, f: np.ndarray) -> np.ndarray:
         recv = self.receive(t_us)
-        if self.offset_s is None or name not in _CLOCK:
+        if self._ref is None or name not in _CLOCK:
             return recv
         fld, scale = _CLOCK[name]
         vt = f[fld].astype(float) * scale
