@@ -357,6 +357,7 @@ class Emulator:
             v.model_fault()
         v.after_step(state)
         self.battery = battery.step(self.battery, battery.current_for_thrust(cmd.thrust_norm, v.armed), self.dt)
+        v.check_battery(battery.remaining_frac(self.battery, v.p["BATT_CAPACITY"]))
         tick = self.clock.advance()
         if v.param_queue:
             peer, names = v.param_queue[0]

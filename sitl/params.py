@@ -60,6 +60,8 @@ def _behaviour(personality: str) -> list[ParamDef]:
         ParamDef("PILOT_Y_RATE", F, 90.0, 5.0, 360.0, "deg/s yaw rate at full yaw stick"),
         ParamDef("LOIT_SPEED_M_S", F, 5.0, 0.5, 20.0, "full-stick horizontal speed in LOITER/POSCTL"),
         ParamDef("BATT_CAPACITY", F, 5000.0, 100.0, 100000.0, "mAh"),
+        ParamDef("BATT_LOW_PCT", F, 15.0, 0.0, 90.0, "battery failsafe below this charge left [%] (0 off)"),
+        ParamDef("BATT_FS_LOW_ACT", I8, FS_LAND, 0, 3, "battery low: 0 warn only 1 hold 2 land 3 RTL"),
         ParamDef("BATT_CELLS", I8, 4, 1, 10, "series cells"),
         ParamDef("PSC_XY_KP", F, 2.2, 0.0, 50.0, "position controller XY P (1/s^2)"),
         ParamDef("PSC_XY_KI", F, 0.3, 0.0, 50.0, "position controller XY I"),

@@ -82,6 +82,7 @@ class Vehicle(FlightModes, Commands):
         self.flying_intent = False  # a takeoff/climb was commanded since landing
         self.rc_failsafe = False
         self.model_fault_active = False
+        self.batt_failsafe = False
         self.gcs_failsafe = False
         self.target_failsafe = False
         self.last_gcs_heartbeat: float | None = None
@@ -543,6 +544,16 @@ class Vehicle(FlightModes, Commands):
                     self.disarm(force=True, reason=" (GCS failsafe on ground)")
                 else:
                     self._failsafe_action(act)
+
+    def check_battery(self, remaining_frac: float) -> None:
+        """Battery failsafe (once per flight): STATUSTEXT, then BATT_FS_LOW_ACT when airborne."""
+        low = self.p["BATT_LOW_PCT"]
+        if self.batt_failsafe or not self.armed or low <= 0.0 or 100.0 * remaining_frac >= low:
+            return
+        self.batt_failsafe = True
+        self.status(codec.MAV_SEVERITY_CRITICAL, f"Failsafe: battery low ({100.0 * remaining_frac:.0f}% left)")
+        if not self.landed:
+            self._failsafe_action(int(self.p["BATT_FS_LOW_ACT"]))
 
     def model_fault(self) -> None:
         """The model produced a non-finite state (the emulator reset it to the last good one):

@@ -216,9 +216,6 @@ def test_velocity_target_loss_stops_then_holds(bench_factory):
 
 # ---------------------------------------------------------------- battery
 
-@pytest.mark.xfail(strict=True, reason="sitl has no battery failsafe: the battery drains (BATTERY_STATUS, "
-                   "SYS_STATUS) but no parameter (FS_BATT_* / BATT_LOW_*) or action exists, so an empty "
-                   "battery neither warns nor lands")
 def test_battery_low_lands_with_a_statustext(bench_factory):
     b = bench_factory(params={"BATT_CAPACITY": 100.0})  # 100 mAh: empty in well under a minute of hover
     b.take_off(4.0)

@@ -256,8 +256,10 @@ def flood(port: int, stop: threading.Event, out: dict, rate_hz: float, seed: int
 def run_soak(seconds: float, lockstep: bool, speedup: float, flood_hz: float, seed: int, model: str | None,
              progress=print) -> dict:
     port = free_port()
+    # hours of flight on one battery: the largest pack, so the battery failsafe (tested
+    # elsewhere) does not end the missions
     cmd = [sys.executable, "-m", "sitl", "--bind", f"127.0.0.1:{port}", "--no-targets", "--seed", str(seed),
-           "--json"]
+           "--json", "--param", "BATT_CAPACITY=100000"]
     cmd += ["--lockstep"] if lockstep else ["--speedup", str(speedup)]
     if model:
         cmd += ["--model", model]
