@@ -28,7 +28,7 @@ from models.vehicle import VehicleState
 from sitl.link import SCRIPT_PEER, Packer, complete_fields
 from sitl.codec import Msg
 from sitl.personality import Mode
-from test_sitl_support import make_emulator
+from sitl_support import make_emulator
 
 REPO = Path(__file__).resolve().parents[1]
 PHYSICS = REPO / "models" / "data" / "physics_default.yaml"

@@ -25,7 +25,7 @@ from sitl.config import Endpoint
 from sitl.link import SCRIPT_PEER  # replies to it are dropped, not sent
 from sitl.commands import _COMMANDS
 from sitl.vehicle import Vehicle
-from test_sitl_support import Gcs, Running, make_emulator
+from sitl_support import Gcs, Running, make_emulator
 
 HANDLED = tuple(sorted(Vehicle._handlers))
 DELIVERED: set[str] = set()  # message types the property test managed to encode and feed

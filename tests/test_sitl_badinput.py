@@ -13,7 +13,7 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from test_sitl_support import Gcs, Running, make_emulator
+from sitl_support import Gcs, Running, make_emulator
 
 M = mavutil.mavlink
 BAD_FLOATS = (float("nan"), float("inf"), float("-inf"))

@@ -14,7 +14,7 @@ from models import frames
 from models.loader import bundled_model_path, default_model_path
 from sitl.config import Endpoint, SitlConfig
 from sitl.emulator import Emulator
-from test_sitl_support import Gcs, Running, make_emulator
+from sitl_support import Gcs, Running, make_emulator
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
 import mission_box  # noqa: E402  (the example script a user copies)

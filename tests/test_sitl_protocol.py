@@ -10,7 +10,7 @@ import pytest
 from pymavlink import mavutil
 
 from models import frames
-from test_sitl_support import Gcs, Running, make_emulator
+from sitl_support import Gcs, Running, make_emulator
 
 from models.loader import bundled_model_path
 

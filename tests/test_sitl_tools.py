@@ -8,7 +8,7 @@ from pathlib import Path
 
 from pymavlink import mavutil
 
-from test_sitl_support import make_emulator
+from sitl_support import make_emulator
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
 import mission_doublet  # noqa: E402
