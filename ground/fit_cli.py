@@ -69,6 +69,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--gp-sparse", type=int, default=None, metavar="M",
                    help="use a sparse GP with M inducing points on every row instead")
     p.add_argument("--gp-restarts", type=int, default=2, help="marginal-likelihood optimiser restarts")
+    p.add_argument("--gp-linear-mean", action="store_true",
+                   help="fit each GP-NARX on top of a linear (ARX) mean (reverts to it away from the data)")
     p.add_argument("--tilt-max-deg", type=float, default=45.0,
                    help="roll/pitch reference clamp of the flown model (the autopilot's, e.g. PX4 MPC_MAN_TILT_MAX)")
     p.add_argument("--yaw-rate-max-deg-s", type=float, default=200.0, help="yaw-rate reference clamp")
@@ -106,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
     progress(f"fit: {len(flights)} segment(s) from {len(args.flights)} file(s)")
     opts = FitOptions(methods=methods, fly=fly, thrust_pm=args.thrust_pm, mass_kg=args.mass_kg,
                       gp_n_max=args.gp_n_max, gp_sparse_inducing=args.gp_sparse, gp_restarts=args.gp_restarts,
-                      seed=args.seed, tilt_max_rad=math.radians(args.tilt_max_deg),
+                      seed=args.seed, gp_linear_mean=args.gp_linear_mean, tilt_max_rad=math.radians(args.tilt_max_deg),
                       yaw_rate_max_rad_s=math.radians(args.yaw_rate_max_deg_s))
     notes = args.notes or f"fitted by mavquad fit from {', '.join(args.flights)} ({sel})"
     try:

@@ -323,7 +323,7 @@ class GpFit:
 def fit_gp(data: Sequence[tuple[np.ndarray, np.ndarray]], dt_s: float, lags: int = 2, delay_s: float = 0.0,
            decimate: int = 1, n_max: int = 1000, hyper_subset: int | None = 400,
            sparse_inducing: int | None = None, restarts: int = 2,
-           rng: np.random.Generator | None = None) -> GpFit:
+           rng: np.random.Generator | None = None, linear_mean: bool = False) -> GpFit:
     """GP-NARX by maximum marginal likelihood (models.gp / models.narx).
 
     The NARX runs at dt_s * decimate. Why decimate: at 100 Hz successive attitude samples
@@ -349,6 +349,11 @@ def fit_gp(data: Sequence[tuple[np.ndarray, np.ndarray]], dt_s: float, lags: int
         raise ValueError("GP fit: records too short for the regressors")
     x = np.vstack([p[0] for p in parts])
     t = np.concatenate([p[1] for p in parts])
+    coef = None
+    if linear_mean:  # linear (ARX) mean, GP on its residual: see models.narx.NarxModel
+        a = np.hstack([x, np.ones((len(t), 1))])
+        coef = np.linalg.lstsq(a, t, rcond=None)[0]
+        t = t - a @ coef
     if sparse_inducing:
         gp = SparseGP(min(sparse_inducing, len(t)), "vfe")
         gp.fit(x, t, restarts=restarts, rng=rng, hyper_subset=hyper_subset)
@@ -358,8 +363,10 @@ def fit_gp(data: Sequence[tuple[np.ndarray, np.ndarray]], dt_s: float, lags: int
             keep = np.linspace(0, len(t) - 1, n_max).round().astype(int)
             x, t = x[keep], t[keep]
         gp.fit(x, t, restarts=restarts, rng=rng, hyper_subset=hyper_subset)
-    narx = NarxModel(gp, lags=lags, delay=delay)
+    narx = NarxModel(gp, lags=lags, delay=delay, linear_mean=coef is not None)
     narx.n_inputs = 1
+    if coef is not None:
+        narx.coef, narx.coef0 = coef[:-1].copy(), float(coef[-1])
     y_hat = np.concatenate([simulate_gp(narx, u, y) for u, y in zip(us, ys)])
     y_all = np.concatenate(ys)
     return GpFit(narx, ts, len(t), rmse(y_hat, y_all), fit_percent(y_hat, y_all))
@@ -411,6 +418,10 @@ class FitOptions:
         "roll": ((2, 2), (4, 2), (8, 2), (4, 1)), "pitch": ((2, 2), (4, 2), (8, 2), (4, 1)),
         "yaw_rate": ((2, 2), (4, 2), (8, 2), (4, 1)), "thrust": ((1, 2), (2, 2), (4, 2))})
     gp_holdout: float = 0.25
+    # GP-NARX on top of a linear (ARX) mean. Measured (tools/ident_report.py): real PX4 yaw
+    # rate 78.6 -> 88.1 % fit, noisy all-GP ax 0.33 -> 0.27 m/s², but noise-free roll GP
+    # 90.7 -> 76.6 %; so off by default until candidates choose it on held-out data.
+    gp_linear_mean: bool = False
     gp_sparse_inducing: int | None = None
     gp_restarts: int = 2
     max_delay_s: float = 0.4
@@ -521,7 +532,7 @@ def select_gp(data, dt: float, td_s: float, candidates, opts: FitOptions, rng: n
         for dec, lags in candidates:
             try:
                 g = fit_gp(fit_part, dt, lags, td_s, dec, opts.gp_n_max, opts.gp_hyper_subset,
-                           opts.gp_sparse_inducing, opts.gp_restarts, rng)
+                           opts.gp_sparse_inducing, opts.gp_restarts, rng, opts.gp_linear_mean)
             except ValueError:
                 continue
             sub = Subsystem("gp", None, g.model, g.dt_s)
@@ -540,7 +551,7 @@ def select_gp(data, dt: float, td_s: float, candidates, opts: FitOptions, rng: n
         return best[1], scores
     dec, lags = candidates[0]
     g = fit_gp(data, dt, lags, td_s, dec, opts.gp_n_max, opts.gp_hyper_subset, opts.gp_sparse_inducing,
-               opts.gp_restarts, rng)
+               opts.gp_restarts, rng, opts.gp_linear_mean)
     return g, scores
 
 

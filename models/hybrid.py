@@ -169,7 +169,7 @@ class _NarxRunner:
         x, L, d = self.x, self.lags, self.delay
         x[:L] = self.yh
         x[L:] = self.uh[d:d + L]
-        return self.gp.predict_mean_one(x)
+        return self.narx.mean_one(x)
 
     def step(self, u: float, dt: float) -> float:
         ts = self.ts

@@ -45,15 +45,26 @@ def regressors(u: Any, y: Any, lags: int = 2, delay: int = 0) -> tuple[np.ndarra
 
 
 class NarxModel:
-    """A GP (ExactGP or SparseGP) used as the NARX map f."""
+    """A GP (ExactGP or SparseGP) used as the NARX map f, optionally on top of a linear
+    (ARX) mean: f(x) = c·x + c0 + GP(x). The linear mean carries the dynamics' gain and
+    equilibrium, so far from the data (and at rest) the model reverts to the ARX map rather
+    than to the GP's constant prior mean, which biases integrated outputs (yaw from yaw rate)."""
 
-    def __init__(self, gp: GPBase, lags: int = 2, delay: int = 0):
+    def __init__(self, gp: GPBase, lags: int = 2, delay: int = 0, linear_mean: bool = False):
         if lags < 1 or delay < 0:
             raise ValueError(f"need lags >= 1 and delay >= 0, got {lags}, {delay}")
         self.gp = gp
         self.lags = int(lags)
         self.delay = int(delay)
         self.n_inputs: int | None = None
+        self.linear_mean = bool(linear_mean)
+        self.coef: np.ndarray | None = None  # linear mean: (D,) coefficients, then the bias
+        self.coef0 = 0.0
+
+    def mean_one(self, x: np.ndarray) -> float:
+        """Posterior mean at one regressor (the emulator's path)."""
+        m = self.gp.predict_mean_one(x)
+        return m if self.coef is None else m + float(self.coef @ x) + self.coef0
 
     @property
     def start(self) -> int:
@@ -73,6 +84,11 @@ class NarxModel:
         else:
             x, t = regressors(u, y, self.lags, self.delay)
             self.n_inputs = _as_inputs(u).shape[1]
+        if self.linear_mean:
+            a = np.hstack([x, np.ones((x.shape[0], 1))])
+            c = np.linalg.lstsq(a, t, rcond=None)[0]
+            self.coef, self.coef0 = c[:-1].copy(), float(c[-1])
+            t = t - a @ c
         self.gp.fit(x, t, **fit_kwargs)
         return self
 
@@ -108,9 +124,11 @@ class NarxModel:
             x[:L] = yh[t - L: t][::-1]
             x[L:] = u[t - L - d: t - d][::-1].ravel()
             if not propagate_var:
-                yh[t] = gp.predict_mean_one(x)
+                yh[t] = self.mean_one(x)
                 continue
             mean, grad = gp.predict_mean_grad_one(x)
+            if self.coef is not None:
+                mean, grad = mean + float(self.coef @ x) + self.coef0, grad + self.coef
             _, v_gp = gp.predict(x[None, :], return_var=True)
             gy = grad[:L]
             sg = s @ gy
@@ -129,13 +147,15 @@ class NarxModel:
         y_hist (>= L,) and u_hist (>= L+d, m) or (>= L+d,). Uses the GP's fast mean path."""
         L, d = self.lags, self.delay
         uh = u_hist[len(u_hist) - L - d: len(u_hist) - d][::-1]
-        return self.gp.predict_mean_one(np.concatenate((y_hist[: -L - 1: -1], uh.ravel())))
+        return self.mean_one(np.concatenate((y_hist[: -L - 1: -1], uh.ravel())))
 
     def to_dict(self) -> dict[str, Any]:
         if self.n_inputs is None:
             raise RuntimeError("NarxModel is not fitted")
-        return {"lags": self.lags, "delay": self.delay, "n_inputs": self.n_inputs,
-                "gp": self.gp.to_dict()}
+        d = {"lags": self.lags, "delay": self.delay, "n_inputs": self.n_inputs, "gp": self.gp.to_dict()}
+        if self.coef is not None:
+            d["linear_mean"] = [float(v) for v in self.coef] + [self.coef0]
+        return d
 
     @classmethod
     def from_dict(cls, d: dict[str, Any], source: str = "<dict>", prefix: str = "") -> "NarxModel":
@@ -144,10 +164,15 @@ class NarxModel:
         delay = f.get_int("delay", min=0)
         n_inputs = f.get_int("n_inputs", min=1)
         gp = gp_from_dict(f.get_any("gp"), source, f.key("gp"))
+        lin = f.get_floats("linear_mean") if f.has("linear_mean") else None
         f.done()
         if gp.input_dim != lags * (1 + n_inputs):
             raise f.error("gp", f"has {gp.input_dim} inputs, lags {lags} and n_inputs {n_inputs} "
                                 f"need {lags * (1 + n_inputs)}")
-        m = cls(gp, lags, delay)
+        m = cls(gp, lags, delay, linear_mean=lin is not None)
         m.n_inputs = n_inputs
+        if lin is not None:
+            if len(lin) != gp.input_dim + 1:
+                raise f.error("linear_mean", f"needs {gp.input_dim + 1} numbers, got {len(lin)}")
+            m.coef, m.coef0 = np.array(lin[:-1], dtype=float), float(lin[-1])
         return m

@@ -154,3 +154,25 @@ def test_from_dict_rejects_inconsistent_files():
         NarxModel.from_dict({**d, "lags": 0}, "m.yaml", "thrust")
     with pytest.raises(RuntimeError):
         NarxModel(ExactGP()).simulate(u, [0.0, 0.0])
+
+
+def test_linear_mean_round_trip_and_rest_equilibrium():
+    """With a linear (ARX) mean the GP models only the residual: the model round-trips
+    bit-identically, its gradient includes the linear part, and at rest far from the data it
+    reverts to the linear map's equilibrium instead of the GP's constant prior mean."""
+    rng = np.random.default_rng(8)
+    u = steps(300, rng)
+    y = nonlinear_system(u) + 0.01 * rng.normal(size=300)
+    model = NarxModel(ExactGP(), lags=2, linear_mean=True).fit(u, y, restarts=1)
+    assert model.coef is not None and model.coef.shape == (4,)
+    loaded = NarxModel.from_dict(yaml.safe_load(yaml.safe_dump(model.to_dict())), "m.yaml", "yaw_rate")
+    a, va = model.simulate(u, y[:2], propagate_var=True)
+    b, vb = loaded.simulate(u, y[:2], propagate_var=True)
+    assert np.array_equal(a, b) and np.array_equal(va, vb)
+    assert np.sqrt(np.mean((a - y) ** 2)) < 0.05
+    x_far = np.array([50.0, 50.0, 0.0, 0.0])  # far outside the data: the GP part vanishes
+    lin = float(model.coef @ x_far) + model.coef0
+    assert model.mean_one(x_far) == pytest.approx(lin, abs=1e-3)
+    d = model.to_dict()
+    with pytest.raises(SchemaError, match="'yaw_rate.linear_mean'"):
+        NarxModel.from_dict({**d, "linear_mean": d["linear_mean"][:-1]}, "m.yaml", "yaw_rate")
