@@ -141,17 +141,13 @@ def fly(exp: Experiment, vehicle: PhysicsVehicle | None = None, noise: NoiseSpec
             base.yaw_rate_ref_rad_s + (ex["yaw_rate"][k] if "yaw_rate" in ex else 0.0),
             min(max(base.thrust_norm + (ex["thrust"][k] if "thrust" in ex else 0.0), 0.0), 1.0),
         )
-        _record(cols, k, cmd, state)
+        record_sample(cols, k, cmd, state)
         for _ in range(physics_substeps):
             state = vehicle.step(cmd, dt / physics_substeps)
         if state.on_ground:
             raise RuntimeError(f"experiment {exp.name}: vehicle touched the ground at t={k * dt:.2f} s")
     if noise is not None and noise.any:
-        rng = rng if rng is not None else np.random.default_rng(0)
-        for name, group in NOISE_GROUP.items():
-            sd = getattr(noise, group)
-            if sd > 0:
-                cols[name] = cols[name] + rng.normal(0.0, sd, n)
+        add_noise(cols, noise, rng if rng is not None else np.random.default_rng(0))
     t = np.arange(n) * dt
     p = vehicle.params
     meta = {"source": f"synthetic:{exp.name}", "reader": "models.experiment", "rate_hz": exp.rate_hz,
@@ -161,7 +157,15 @@ def fly(exp: Experiment, vehicle: PhysicsVehicle | None = None, noise: NoiseSpec
     return FlightLog.from_columns(t, cols, meta)
 
 
-def _record(cols: dict[str, np.ndarray], k: int, cmd: PilotCommand, s: VehicleState) -> None:
+def add_noise(cols: dict[str, np.ndarray], noise: NoiseSpec, rng: np.random.Generator) -> None:
+    """Add the white measurement noise of `noise` to the recorded columns, in place."""
+    for name, group in NOISE_GROUP.items():
+        sd = getattr(noise, group)
+        if sd > 0:
+            cols[name] = cols[name] + rng.normal(0.0, sd, len(cols[name]))
+
+
+def record_sample(cols: dict[str, np.ndarray], k: int, cmd: PilotCommand, s: VehicleState) -> None:
     cols["roll_ref_rad"][k], cols["pitch_ref_rad"][k] = cmd.roll_ref_rad, cmd.pitch_ref_rad
     cols["yaw_rate_ref_rad_s"][k], cols["thrust_ref_norm"][k] = cmd.yaw_rate_ref_rad_s, cmd.thrust_norm
     roll, pitch, yaw = s.euler_rad

@@ -21,7 +21,7 @@ import numpy as np
 from ground.flightlog import FlightLog
 from models import signals
 from models.effects import Effect
-from models.experiment import NOISE_GROUP, NoiseSpec, _record
+from models.experiment import NOISE_GROUP, NoiseSpec, add_noise, record_sample
 from models.physics_vehicle import PhysicsVehicle
 from models.position import PositionController, PositionTarget
 from models.vehicle import PilotCommand, VehicleState
@@ -103,16 +103,13 @@ def fly_hidden(effects: tuple[Effect, ...] = (), duration_s: float = 30.0, rate_
             thrust = max(thrust, 1.3 * hover)
         cmd = PilotCommand(c.roll_ref_rad + damp * ex["roll"][k], c.pitch_ref_rad + damp * ex["pitch"][k],
                            c.yaw_rate_ref_rad_s + ex["yaw_rate"][k], min(max(thrust, 0.0), 1.0))
-        _record(cols, k, cmd, state)
+        record_sample(cols, k, cmd, state)
         for _ in range(physics_substeps):
             state = veh.step(cmd, dt / physics_substeps)
         if state.on_ground:
             raise RuntimeError(f"hidden-effect flight (seed {seed}) touched the ground at t={t:.2f} s")
     if noise is not None and noise.any:
-        for name, group in NOISE_GROUP.items():
-            sd = getattr(noise, group)
-            if sd > 0:
-                cols[name] = cols[name] + rng.normal(0.0, sd, n)
+        add_noise(cols, noise, rng)
     meta = {"source": f"synthetic:hidden:{'+'.join(e.NAME for e in effects) or 'none'}:seed{seed}",
             "reader": "ground.discrepancy.flights", "rate_hz": rate_hz, "profile": profile,
             "hidden_effects": [e.to_dict() for e in effects], "noise": asdict(noise or NoiseSpec()),
