@@ -51,6 +51,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="push telemetry here (repeatable; replaces the defaults 127.0.0.1:14550 and :14540)")
     p.add_argument("--no-targets", action="store_true", help="push nowhere; only answer peers that send to us")
     p.add_argument("--mavlink1", action="store_true", help="send MAVLink 1 (both versions are always read)")
+    p.add_argument("--signing-key", dest="signing_key", metavar="FILE",
+                   help="MAVLink 2 signing: FILE holds 64 hex digits or a passphrase (SHA-256, as MAVProxy's "
+                        "'signing setup'); outgoing packets are signed and everything but HEARTBEAT and "
+                        "RADIO_STATUS must come signed; SETUP_SIGNING updates FILE")
+    p.add_argument("--signing-strict", dest="signing_strict", action="store_true",
+                   help="with --signing-key: refuse unsigned RADIO_STATUS too")
+    p.add_argument("--gcs-sysid", dest="gcs_sysid", action="append", type=int, metavar="N",
+                   help="only source system N may command the vehicle (repeatable; default: anyone)")
     p.add_argument("--log", help="write every packet sent and received to this .tlog (overwrites)")
     p.add_argument("--params-file", dest="params_file",
                    help="parameters file: read at start if present, written on MAV_CMD_PREFLIGHT_STORAGE")
@@ -67,7 +75,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def config_from_args(args: argparse.Namespace):
     a = {k: getattr(args, k, None) for k in ("config", "model", "rate_hz", "speedup", "lockstep", "duration_s",
                                               "seed", "system_id", "personality", "home", "bind", "target",
-                                              "no_targets", "mavlink1", "log", "params_file", "script", "param")}
+                                              "no_targets", "mavlink1", "log", "params_file", "script", "param",
+                                              "signing_key", "signing_strict", "gcs_sysid")}
     cfg = load_config(a["config"])
     targets = None
     if a["no_targets"]:
@@ -79,7 +88,8 @@ def config_from_args(args: argparse.Namespace):
         duration_s=a["duration_s"], seed=a["seed"], system_id=a["system_id"], personality=a["personality"],
         home=a["home"], bind=Endpoint.parse(a["bind"], "--bind") if a["bind"] else None, targets=targets,
         mavlink_version=1 if a["mavlink1"] else None, log=a["log"], params_file=a["params_file"],
-        script=a["script"], params=dict(a["param"] or []))
+        script=a["script"], params=dict(a["param"] or []), signing_key=a["signing_key"],
+        signing_strict=a["signing_strict"], gcs_sysids=tuple(a["gcs_sysid"]) if a["gcs_sysid"] else None)
 
 
 def set_realtime_priority(priority: int) -> None:
@@ -101,7 +111,9 @@ def set_realtime_priority(priority: int) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ground.cli import CliError
+    from sitl.access import exposure_warning
     from sitl.emulator import Emulator
+    from sitl.signing import SigningKeyError
 
     try:
         cfg = config_from_args(args)
@@ -119,9 +131,18 @@ def run(args: argparse.Namespace) -> int:
         return 0
     try:
         emu = Emulator(cfg)
+    except SigningKeyError as e:
+        raise CliError(str(e)) from None
     except OSError as e:
         raise CliError(f"cannot open the link on {cfg.bind}: {e.strerror or e}") from None
+    warning = exposure_warning(cfg.bind.host, emu.signing.active)
+    if warning:
+        print(f"\n{'!' * 78}\n{warning}\n{'!' * 78}\n", file=sys.stderr)
     mode = "lockstep" if cfg.lockstep else f"{cfg.speedup:g}x real time"
+    if emu.signing.active:
+        mode += ", MAVLink 2 signing on"
+    if cfg.gcs_sysids:
+        mode += f", commands only from sysid {', '.join(map(str, cfg.gcs_sysids))}"
     print(f"sitl: {cfg.personality} quad, sysid {cfg.system_id}, model {emu.model_path}, {cfg.rate_hz:g} Hz, {mode}; "
           f"listening on {emu.link.local_addr[0]}:{emu.link.local_addr[1]}, pushing to "
           f"{', '.join(str(t) for t in cfg.targets) or 'nobody'}", file=sys.stderr)

@@ -80,6 +80,9 @@ class SitlConfig:
     targets: tuple[Endpoint, ...] = (Endpoint("127.0.0.1", 14550), Endpoint("127.0.0.1", 14540))
     mavlink_version: int = 2
     max_peers: int = 32
+    signing_key: str = ""  # file with the MAVLink 2 signing secret ('' = no signing)
+    signing_strict: bool = False  # also refuse unsigned RADIO_STATUS
+    gcs_sysids: tuple[int, ...] = ()  # only these source systems may command ('' = anyone)
     noise: Noise = Noise()
     log: str = ""
     params_file: str = ""
@@ -99,6 +102,11 @@ class SitlConfig:
             raise SchemaError(f"personality must be one of {list(PERSONALITIES)}, got {self.personality!r}")
         if self.mavlink_version not in (1, 2):
             raise SchemaError(f"mavlink_version must be 1 or 2, got {self.mavlink_version}")
+        if self.signing_key and self.mavlink_version == 1:
+            raise SchemaError("signing_key: MAVLink 1 cannot be signed (drop mavlink_version 1 / --mavlink1)")
+        bad = [s for s in self.gcs_sysids if not 1 <= s <= 255]
+        if bad:
+            raise SchemaError(f"gcs_sysids must be in 1..255, got {bad[0]}")
         h = self.home
         if not (-90.0 <= h.lat_deg <= 90.0 and -180.0 <= h.lon_deg <= 180.0 and math.isfinite(h.alt_m)):
             raise SchemaError(f"home {h.tuple} is not a valid lat/lon/alt")
@@ -128,6 +136,11 @@ def from_document(doc: dict[str, Any], source: str) -> SitlConfig:
     targets = tuple(Endpoint.parse(t, f"{source}: 'link.targets'") for t in targets_raw)
     mav_version = link_f.get_int("mavlink_version", d.mavlink_version, min=1, max=2)
     max_peers = link_f.get_int("max_peers", d.max_peers, min=1, max=1024)
+    signing_key = link_f.get_str("signing_key", d.signing_key)
+    signing_strict = link_f.get_bool("signing_strict", d.signing_strict)
+    gcs_raw = link_f.get_any("gcs_sysids", list(d.gcs_sysids)) or []
+    if not isinstance(gcs_raw, list) or not all(isinstance(x, int) and not isinstance(x, bool) for x in gcs_raw):
+        raise link_f.error("gcs_sysids", "must be a list of system ids (integers 1..255)")
     link_f.done()
     noise_f = top.get_mapping("noise", {})
     noise = Noise(noise_f.get_float("gyro_rad_s", d.noise.gyro_rad_s, min=0.0),
@@ -152,6 +165,7 @@ def from_document(doc: dict[str, Any], source: str) -> SitlConfig:
         system_id=top.get_int("system_id", d.system_id, min=1, max=255),
         personality=top.get_str("personality", d.personality, choices=PERSONALITIES),
         home=home, bind=bind, targets=targets, mavlink_version=mav_version, max_peers=max_peers,
+        signing_key=signing_key, signing_strict=signing_strict, gcs_sysids=tuple(gcs_raw),
         noise=noise, log=top.get_str("log", d.log), params_file=top.get_str("params_file", d.params_file),
         script=top.get_str("script", d.script), params=params,
     )

@@ -27,7 +27,9 @@ from sitl import battery, codec, params as P, telemetry
 from sitl.clock import Clock
 from sitl.codec import Msg
 from sitl.config import SitlConfig
-from sitl.link import SCRIPT_PEER, Packer, UdpLink, complete_fields, message_name
+from sitl.access import Access
+from sitl.link import SCRIPT_PEER, Packer, UdpLink, complete_fields, message_name, strip_signature
+from sitl.signing import Signing, load_key
 from sitl.personality import PERSONALITIES, Mode
 from sitl.vehicle import Vehicle
 
@@ -100,8 +102,10 @@ class Emulator:
         self.rng = np.random.default_rng(cfg.seed)
         self._noise: list[float] = []
         self._noise_i = 0
+        key = load_key(cfg.signing_key) if cfg.signing_key else None
+        self.signing = Signing(key if key and any(key) else None)  # all-zero key = signing off
         self.link = link or UdpLink(cfg.bind.addr, tuple(t.addr for t in cfg.targets), cfg.system_id, 1,
-                                    cfg.mavlink_version, cfg.max_peers)
+                                    cfg.mavlink_version, cfg.max_peers, signing=self.signing)
         self.sched = telemetry.Scheduler(cfg.rate_hz, {n: self.params[telemetry.rate_param(n)]
                                                         for n in telemetry.STREAM_NAMES})
         self.vehicle = Vehicle(self.pers, model, self.params, model_names, self.home, cfg.system_id, self.send,
@@ -114,6 +118,8 @@ class Emulator:
         if cfg.params_file and Path(cfg.params_file).exists():
             for problem in self.params.load(cfg.params_file):
                 self.vehicle.status(codec.MAV_SEVERITY_WARNING, problem)
+        self.access = Access(self.signing, cfg.system_id, cfg.gcs_sysids, not cfg.signing_strict, cfg.signing_key,
+                             self.vehicle.status)
         self.vehicle.boot()
         self.log = TlogWriter(cfg.log, overwrite=True) if cfg.log else None
         self.script = load_script(cfg.script, cfg.system_id) if cfg.script else []
@@ -133,14 +139,14 @@ class Emulator:
     # ------------------------------------------------------------------ output
     def send(self, msg: Msg, peer=None) -> None:
         data = self.link.send(msg, peer)
-        if self.log is not None:
-            self.log.write(self.clock.time_us, data)
+        if self.log is not None:  # logs hold no signatures (MAVLink signing guide)
+            self.log.write(self.clock.time_us, strip_signature(data))
 
     def _send_bytes(self, data: bytes, peers) -> None:
         for p in peers:
             self.link.send_bytes(data, p)
         if self.log is not None:
-            self.log.write(self.clock.time_us, data)
+            self.log.write(self.clock.time_us, strip_signature(data))
 
     # ------------------------------------------------------------------ vehicle callbacks
     def _param_changed(self, name: str, value: float) -> None:
@@ -222,11 +228,12 @@ class Emulator:
         return [int(1000 + 1000 * min(1.0, (w / self._rotor_max) ** 2)) for w in s.rotor_rad_s]
 
     def rejects(self) -> tuple[int, int, int, int, int]:
-        """errors_comm and errors_count1..4 of SYS_STATUS: total; bad CRC; framing (garbage,
-        truncated); wrong target; unusable values (NaN, bad quaternion, out-of-range PWM)."""
+        """errors_comm and errors_count1..4 of SYS_STATUS: total (including packets refused by
+        signing or the GCS allow-list); bad CRC; framing (garbage, truncated); wrong target;
+        unusable values (NaN, bad quaternion, out-of-range PWM)."""
         st, c = self.link.stats, self.vehicle.counters
         framing = st.rx_bad_data + st.rx_truncated
-        total = st.rx_bad_crc + framing + c.wrong_target + c.invalid
+        total = st.rx_bad_crc + framing + c.wrong_target + c.invalid + self.access.stats.total
         return total, st.rx_bad_crc, framing, c.wrong_target, c.invalid
 
     def build(self, name: str) -> Msg:
@@ -333,6 +340,8 @@ class Emulator:
                 self._receive(inb)
 
     def _receive(self, inb) -> None:
+        if not self.access.admit(inb):  # refused (counted), or SETUP_SIGNING: never logged, it holds the key
+            return
         if self.log is not None:
             self.log.write(self.clock.time_us, inb.raw)
         try:
@@ -347,6 +356,7 @@ class Emulator:
         t = self.clock.t_s
         if self.script:
             self._inject_script(t)
+        self.signing.refresh()
         for inb in self.link.poll():
             self._receive(inb)
         cmd = v.update(t, self.dt)
@@ -415,4 +425,6 @@ class Emulator:
         return {"t_s": self.clock.t_s, "ticks": self.clock.tick, "rx_packets": st.rx_packets,
                 "tx_packets": st.tx_packets, "rejects": self.rejects()[0], "overruns": self.clock.overruns,
                 "nonfinite_steps": self.nonfinite_steps,
-                "handler_errors": self.handler_errors}
+                "handler_errors": self.handler_errors, "signing": self.signing.active,
+                "refused": {k: getattr(self.access.stats, k) for k in
+                            ("unsigned", "bad_signature", "replay", "not_gcs", "setup_refused")}}

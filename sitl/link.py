@@ -8,6 +8,10 @@ Replies therefore come from the bound port, which is what clients expect.
 Each datagram is parsed on its own (UDP carries whole packets): bytes left over at its end
 are a truncated frame and counted, never carried into the next datagram. Garbage, bad CRCs
 and unknown message ids are counted in `stats`, never raised.
+
+With MAVLink 2 signing (sitl/signing.py) every received packet carries its verdict (signed,
+unsigned, bad signature, replay) for the emulator's access policy to act on, outgoing packets
+are signed, and the bytes handed over for logging have the signature stripped.
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ from typing import NamedTuple
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sitl.codec import Msg
+from sitl.signing import IFLAG_SIGNED, SIGNATURE_LEN, Signing, Verdict, is_signed_frame
 
 Peer = tuple[str, int]
 SCRIPT_PEER: Peer = ("script", 0)
@@ -30,7 +35,8 @@ class Inbound(NamedTuple):
     src_system: int
     src_component: int
     peer: Peer
-    raw: bytes  # the packet as received (logged)
+    raw: bytes  # the packet as received, signature stripped (what is logged)
+    auth: Verdict = Verdict.UNSIGNED
 
 
 @dataclass
@@ -66,13 +72,32 @@ _CHAR_FIELD_MESSAGES = frozenset(
     if name and "char" in getattr(mavlink, f"MAVLink_{name.lower()}_message").fieldtypes)
 
 
-class Packer:
-    """Msg -> wire bytes from (system, component); MAVLink 2 unless asked for 1."""
+def strip_signature(frame: bytes) -> bytes:
+    """A signed MAVLink 2 frame as it would be unsigned: flag cleared, CRC (which covers the
+    flags) recomputed, the 13 signature bytes gone. Anything else is returned unchanged."""
+    if not is_signed_frame(frame):
+        return frame
+    cls = mavlink.mavlink_map.get(frame[7] | frame[8] << 8 | frame[9] << 16)
+    if cls is None:
+        return frame
+    out = bytearray(frame[:-SIGNATURE_LEN - 2])
+    out[2] &= ~IFLAG_SIGNED & 0xFF
+    crc = mavlink.x25crc(out[1:])
+    crc.accumulate(bytes((cls.crc_extra,)))
+    out += crc.crc.to_bytes(2, "little")
+    return bytes(out)
 
-    def __init__(self, system_id: int, component_id: int = 1, mavlink_version: int = 2):
+
+class Packer:
+    """Msg -> wire bytes from (system, component); MAVLink 2 unless asked for 1; signed with
+    `signing`'s key and timestamp while it has a key (MAVLink 1 cannot be signed)."""
+
+    def __init__(self, system_id: int, component_id: int = 1, mavlink_version: int = 2,
+                 signing: Signing | None = None):
         self._mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
         self._v1 = mavlink_version == 1
         self._encoders: dict = {}
+        self.signing = signing
 
     def pack(self, msg: Msg) -> bytes:
         fields = msg.fields
@@ -82,7 +107,17 @@ class Packer:
         if enc is None:
             enc = self._encoders[msg.name] = getattr(self._mav, f"{msg.name.lower()}_encode")
         m = enc(**fields)
-        return m.pack(self._mav, force_mavlink1=self._v1)
+        sig = self.signing
+        if sig is None:
+            return m.pack(self._mav, force_mavlink1=self._v1)
+        st = self._mav.signing  # pymavlink signs while sign_outgoing; we own key and clock
+        st.secret_key = sig.key
+        st.sign_outgoing = sig.key is not None and not self._v1
+        st.link_id = sig.link_id
+        st.timestamp = sig.timestamp
+        data = m.pack(self._mav, force_mavlink1=self._v1)
+        sig.timestamp = st.timestamp
+        return data
 
 
 def _to_msg(m) -> Msg:
@@ -92,7 +127,8 @@ def _to_msg(m) -> Msg:
 
 
 class Parser:
-    """Wire bytes -> [(Msg, src_system, src_component, raw)], counting what it rejects."""
+    """Wire bytes -> [(Msg, src_system, src_component, raw)], counting what it rejects.
+    Signatures are not checked here (see UdpLink.poll and sitl/signing.py)."""
 
     def __init__(self, stats: LinkStats):
         self.stats = stats
@@ -137,9 +173,11 @@ class UdpLink:
     """Implements the link interface the emulator uses: poll(), send(), peers, stats."""
 
     def __init__(self, bind: Peer, targets: tuple[Peer, ...] = (), system_id: int = 1, component_id: int = 1,
-                 mavlink_version: int = 2, max_peers: int = 32, rcvbuf_bytes: int = 4 << 20):
+                 mavlink_version: int = 2, max_peers: int = 32, rcvbuf_bytes: int = 4 << 20,
+                 signing: Signing | None = None):
         self.stats = LinkStats()
-        self.packer = Packer(system_id, component_id, mavlink_version)
+        self.signing = signing
+        self.packer = Packer(system_id, component_id, mavlink_version, signing)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, rcvbuf_bytes)
@@ -202,7 +240,12 @@ class UdpLink:
             got = self._parser(peer).parse(data)
             if got:
                 self._learn(peer)
-            out.extend(Inbound(m, s, c, peer, raw) for m, s, c, raw in got)
+            for m, s, c, raw in got:
+                if is_signed_frame(raw):
+                    verdict = self.signing.check(raw) if self.signing is not None else Verdict.UNSIGNED
+                    out.append(Inbound(m, s, c, peer, strip_signature(raw), verdict))
+                else:
+                    out.append(Inbound(m, s, c, peer, raw))
         return out
 
     def inject(self, data: bytes, peer: Peer = SCRIPT_PEER) -> list[Inbound]:

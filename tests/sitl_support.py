@@ -30,9 +30,11 @@ def make_emulator(speedup: float = 8.0, **kw) -> Emulator:
 class Gcs:
     """A pymavlink ground station talking to an emulator on `port`."""
 
-    def __init__(self, port: int, sysid: int = 255, target_system: int = 1):
+    def __init__(self, port: int, sysid: int = 255, target_system: int = 1, signing_key: bytes | None = None):
         self.m = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=sysid,
                                            source_component=190, dialect="ardupilotmega")
+        if signing_key is not None:  # sign what we send; accept only correctly signed packets
+            self.m.setup_signing(signing_key, sign_outgoing=True)
         self.mav = self.m.mav
         self.ts = target_system
         self.last: dict[str, object] = {}
@@ -112,13 +114,14 @@ def dist(a, b) -> float:
 class Running:
     """Context manager: an emulator on a thread plus a connected Gcs."""
 
-    def __init__(self, emu: Emulator, sysid: int = 255):
+    def __init__(self, emu: Emulator, sysid: int = 255, signing_key: bytes | None = None):
         self.emu = emu
         self.sysid = sysid
+        self.signing_key = signing_key
 
     def __enter__(self) -> tuple[Emulator, Gcs]:
         self.thread = self.emu.start_thread()
-        self.gcs = Gcs(self.emu.link.local_addr[1], self.sysid, self.emu.cfg.system_id)
+        self.gcs = Gcs(self.emu.link.local_addr[1], self.sysid, self.emu.cfg.system_id, self.signing_key)
         self.gcs.wait("HEARTBEAT", sim_s=5.0)
         return self.emu, self.gcs
 

@@ -15,6 +15,9 @@ link:
   targets: [127.0.0.1:14550, 127.0.0.1:14540]   # pushed telemetry (GCS, MAVSDK-style APIs)
   mavlink_version: 2      # 2, or 1 (reads both)
   max_peers: 32
+  signing_key: ''         # MAVLink 2 signing secret file (64 hex digits or a passphrase); '' = off
+  signing_strict: false   # with a key: also refuse unsigned RADIO_STATUS (HEARTBEAT always passes)
+  gcs_sysids: []          # only these source system ids may command the vehicle; [] = any
 noise:
   gyro_rad_s: 0.002       # 1-sigma white noise on HIGHRES_IMU
   accel_m_s2: 0.02
