@@ -44,6 +44,7 @@ def _f(v: Any) -> float:
 # ------------------------------------------------------------------ MAVLink enum values used
 
 MAV_TYPE_QUADROTOR = 2
+MAV_TYPE_GCS = 6
 MAV_AUTOPILOT_ARDUPILOTMEGA = 3
 MAV_AUTOPILOT_PX4 = 12
 MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1

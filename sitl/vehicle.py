@@ -259,7 +259,9 @@ class Vehicle(FlightModes, Commands):
             self._last_reject = f"{msg.name}: {e}"
 
     def _on_heartbeat(self, f, s, c, peer) -> None:
-        if s != self.sysid:
+        # a ground station's heartbeat: type GCS, or from SYSID_MYGCS (as ArduPilot); another
+        # vehicle or a companion computer on the link does not keep the GCS failsafe quiet
+        if s != self.sysid and (int(f.get("type", -1)) == codec.MAV_TYPE_GCS or s == int(self.p["SYSID_MYGCS"])):
             self.last_gcs_heartbeat = self.t
             if self.gcs_failsafe:
                 self.gcs_failsafe = False

@@ -151,6 +151,21 @@ def test_gcs_loss_rtl_returns_home_and_lands(bench_factory):
     assert not b.v.armed and math.hypot(*b.pos()[:2]) < 0.5 and b.pos()[2] > -0.05
 
 
+def test_other_vehicles_heartbeats_do_not_count_as_the_gcs(bench_factory):
+    b = bench_factory(params={"FS_GCS_ACT": 1, "FS_GCS_TIMEOUT": 2.0})
+    b.take_off(4.0)
+    other = Packer(7, 1)  # a second vehicle (or a companion computer) on the same link
+    beat = other.pack(Msg("HEARTBEAT", complete_fields("HEARTBEAT", {"type": M.MAV_TYPE_QUADROTOR,
+                                                                     "autopilot": M.MAV_AUTOPILOT_ARDUPILOTMEGA})))
+
+    def vehicle_heartbeat():
+        for inb in b.emu.link.inject(beat, SCRIPT_PEER):
+            b.emu._receive(inb)
+
+    dt = b.run(5.0, every=vehicle_heartbeat, until=lambda: b.v.gcs_failsafe)
+    assert 1.9 <= dt <= 2.2
+
+
 def test_gcs_loss_on_the_ground_disarms(bench_factory):
     b = bench_factory(params={"FS_GCS_ACT": 2, "FS_GCS_TIMEOUT": 1.0})
     b.heartbeat()
