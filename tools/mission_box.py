@@ -11,6 +11,7 @@ MISSION_ITEM_INT / MISSION_ACK), arms, starts AUTO, and reports for each waypoin
 distance between the vehicle and the waypoint when the mission moved on. Timeouts are in
 *simulated* seconds (telemetry time_boot_ms), so a sped-up emulator is fine.
 Exit status 0 when the vehicle landed and disarmed and every waypoint was within --tol.
+Against an emulator started with `--signing-key FILE`, pass the same `--signing-key FILE`.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import struct
 import sys
 import time
@@ -39,8 +41,14 @@ def offset_to_latlon(lat_deg: float, lon_deg: float, alt_m: float, north_m: floa
 
 
 class Vehicle:
-    def __init__(self, connect: str, sysid: int = 255, wall_timeout_s: float = 300.0):
+    def __init__(self, connect: str, sysid: int = 255, wall_timeout_s: float = 300.0,
+                 signing_key: bytes | None = None):
+        if signing_key is not None:  # pymavlink speaks MAVLink 1 unless told; MAVLink 1 cannot sign
+            os.environ["MAVLINK20"] = "1"
+            mavutil.set_dialect("ardupilotmega")
         self.m = mavutil.mavlink_connection(connect, source_system=sysid, source_component=190)
+        if signing_key is not None:
+            self.m.setup_signing(signing_key, sign_outgoing=True)
         self.wall_timeout_s = wall_timeout_s
         self.sim_ms = 0
         self.pos = (0.0, 0.0, 0.0)
@@ -124,8 +132,9 @@ class Vehicle:
         raise TimeoutError(f"no {types} within {sim_s} s")
 
 
-def fly_box(connect: str, alt_m: float = 5.0, side_m: float = 10.0, hold_s: float = 2.0) -> dict:
-    v = Vehicle(connect)
+def fly_box(connect: str, alt_m: float = 5.0, side_m: float = 10.0, hold_s: float = 2.0,
+            signing_key: bytes | None = None) -> dict:
+    v = Vehicle(connect, signing_key=signing_key)
     v.m.mav.command_long_send(*v.target, M.MAV_CMD_REQUEST_MESSAGE, 0, 242, 0, 0, 0, 0, 0, 0)
     home = v.wait("HOME_POSITION", sim_s=10)
     lat0, lon0, alt0 = home.latitude / 1e7, home.longitude / 1e7, home.altitude / 1000
@@ -179,9 +188,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--side", type=float, default=10.0, help="box side [m]")
     ap.add_argument("--hold", type=float, default=2.0, help="hold time at each waypoint [s]")
     ap.add_argument("--tol", type=float, default=0.5, help="max allowed waypoint error [m]")
+    ap.add_argument("--signing-key", metavar="FILE",
+                    help="sign with the MAVLink 2 key in FILE (64 hex digits or a passphrase), as the emulator's")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
-    r = fly_box(a.connect, a.alt, a.side, a.hold)
+    key = None
+    if a.signing_key:
+        from sitl.signing import SigningKeyError, load_key
+
+        try:
+            key = load_key(a.signing_key)
+        except SigningKeyError as e:
+            print(f"mission_box: {e}", file=sys.stderr)
+            return 2
+    r = fly_box(a.connect, a.alt, a.side, a.hold, key)
     print(json.dumps(r) if a.json else
           f"waypoint errors [m]: {', '.join(f'{e:.3f}' for e in r['errors_m'])}; flight {r['flight_s']:.1f} s; "
           f"{'disarmed' if r['disarmed'] else 'STILL ARMED'}")

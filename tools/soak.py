@@ -17,6 +17,7 @@ crashes, 0 gaps, RSS growth < 10 MB. Readable table, then one JSON line.
 
     python tools/soak.py                 # 10 minutes of wall time, lockstep
     python tools/soak.py --seconds 180 --speedup 20
+    python tools/soak.py --signing       # emulator and mission client sign; the flood does not
 """
 
 from __future__ import annotations
@@ -26,10 +27,12 @@ import json
 import math
 import os
 import random
+import secrets
 import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -83,7 +86,7 @@ def udp_drops(port: int) -> int:
 class Watched(Vehicle):
     """mission_box.Vehicle that also checks the watched streams for sim-time gaps."""
 
-    def __init__(self, connect: str, stop: threading.Event):
+    def __init__(self, connect: str, stop: threading.Event, signing_key: bytes | None = None):
         self.last_ms: dict[str, int] = {}
         self.gaps: list[dict] = []
         self.samples = 0
@@ -93,7 +96,7 @@ class Watched(Vehicle):
         self.stop_event = stop
         self.watching = False  # set once the unneeded streams are off (a startup burst is the client's)
         self.drops_at_watch = 0
-        super().__init__(connect, wall_timeout_s=120.0)
+        super().__init__(connect, wall_timeout_s=120.0, signing_key=signing_key)
         try:
             self.m.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
         except (OSError, AttributeError):
@@ -136,9 +139,10 @@ class Watched(Vehicle):
         return msg
 
 
-def fly_missions(port: int, stop: threading.Event, out: dict, rng: random.Random) -> None:
+def fly_missions(port: int, stop: threading.Event, out: dict, rng: random.Random,
+                 signing_key: bytes | None = None) -> None:
     try:
-        v = Watched(f"udpout:127.0.0.1:{port}", stop)
+        v = Watched(f"udpout:127.0.0.1:{port}", stop, signing_key)
         out["vehicle"] = v
         for name in UNNEEDED:
             v.m.mav.command_long_send(*v.target, M.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
@@ -254,8 +258,9 @@ def flood(port: int, stop: threading.Event, out: dict, rate_hz: float, seed: int
 
 
 def run_soak(seconds: float, lockstep: bool, speedup: float, flood_hz: float, seed: int, model: str | None,
-             progress=print) -> dict:
+             progress=print, signing_key_file: str | None = None) -> dict:
     port = free_port()
+    key = None
     # hours of flight on one battery: the largest pack, so the battery failsafe (tested
     # elsewhere) does not end the missions
     cmd = [sys.executable, "-m", "sitl", "--bind", f"127.0.0.1:{port}", "--no-targets", "--seed", str(seed),
@@ -263,6 +268,11 @@ def run_soak(seconds: float, lockstep: bool, speedup: float, flood_hz: float, se
     cmd += ["--lockstep"] if lockstep else ["--speedup", str(speedup)]
     if model:
         cmd += ["--model", model]
+    if signing_key_file:
+        from sitl.signing import load_key
+
+        key = load_key(signing_key_file)
+        cmd += ["--signing-key", signing_key_file]
     proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     stop = threading.Event()
     mission: dict = {}
@@ -271,7 +281,8 @@ def run_soak(seconds: float, lockstep: bool, speedup: float, flood_hz: float, se
     crashes = 0
     warm_from: int | None = None
     t0 = time.monotonic()
-    threads = [threading.Thread(target=fly_missions, args=(port, stop, mission, random.Random(seed)), daemon=True),
+    threads = [threading.Thread(target=fly_missions, args=(port, stop, mission, random.Random(seed), key),
+                                daemon=True),
                threading.Thread(target=flood, args=(port, stop, flooder, flood_hz, seed + 1), daemon=True)]
     try:
         for th in threads:
@@ -325,7 +336,7 @@ def run_soak(seconds: float, lockstep: bool, speedup: float, flood_hz: float, se
     return {
         "wall_s": round(wall, 1), "sim_s": round(sim_s, 1), "sim_hours": round(sim_s / 3600, 3),
         "speed_x": round(sim_s / wall, 1) if wall else 0.0, "mode": "lockstep" if lockstep else f"{speedup:g}x",
-        "crashes": crashes, "clean_exit": clean_exit, "exit_code": proc.returncode,
+        "signing": key is not None, "crashes": crashes, "clean_exit": clean_exit, "exit_code": proc.returncode,
         "missions": mission.get("missions", 0), "mission_error": mission.get("error"),
         "upload_retries": mission.get("upload_retries", 0),
         "last_mission_s": mission.get("mission_s"), "landing_error_m": mission.get("landing_error_m"),
@@ -344,7 +355,8 @@ def run_soak(seconds: float, lockstep: bool, speedup: float, flood_hz: float, se
 def floors_ok(r: dict) -> bool:
     return (r["crashes"] == 0 and r["gaps"] == 0 and r["rss_growth_mb"] < MEMORY_FLOOR_MB
             and r["mission_error"] is None and r["missions"] >= 1
-            and r["emulator"].get("handler_errors", 1) == 0 and r["emulator"].get("nonfinite_steps", 1) == 0)
+            and r["emulator"].get("handler_errors", 1) == 0 and r["emulator"].get("nonfinite_steps", 1) == 0
+            and (not r["signing"] or r["emulator"].get("refused", {}).get("unsigned", 0) > 0))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -354,10 +366,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--flood-hz", type=float, default=2000.0, help="flood client datagrams per wall second")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--model", default=None, help="model YAML (default: the emulator's default model)")
+    ap.add_argument("--signing", action="store_true",
+                    help="MAVLink 2 signing with a fresh random key: the mission client signs, the flood does not "
+                         "(its requests must all be refused)")
     a = ap.parse_args(argv)
-    r = run_soak(a.seconds, a.speedup is None, a.speedup or 1.0, a.flood_hz, a.seed, a.model,
-                 progress=lambda s: print(s, file=sys.stderr, flush=True))
-    rows = [("mode", r["mode"]), ("wall time [s]", r["wall_s"]), ("simulated time [s]", r["sim_s"]),
+    with tempfile.TemporaryDirectory() as tmp:
+        key_file = None
+        if a.signing:
+            key_file = os.path.join(tmp, "soak.key")
+            with open(key_file, "w") as f:
+                f.write(secrets.token_hex(32) + "\n")
+        r = run_soak(a.seconds, a.speedup is None, a.speedup or 1.0, a.flood_hz, a.seed, a.model,
+                     progress=lambda s: print(s, file=sys.stderr, flush=True), signing_key_file=key_file)
+    rows = [("mode", r["mode"]), ("MAVLink 2 signing", r["signing"]), ("wall time [s]", r["wall_s"]), ("simulated time [s]", r["sim_s"]),
             ("simulated hours", r["sim_hours"]), ("speed (sim/wall)", r["speed_x"]),
             ("crashes (floor 0)", r["crashes"]), ("clean SIGTERM exit", r["clean_exit"]),
             ("missions flown", r["missions"]), ("cancelled uploads retried", r["upload_retries"]),
