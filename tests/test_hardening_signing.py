@@ -259,3 +259,24 @@ def test_gcs_sysid_allow_list(tmp_path):
             assert g.arm(force=True).result == 0
         finally:
             other.close()
+
+
+def test_mission_script_flies_a_signed_emulator(tmp_path, capsys):
+    import json
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
+    import mission_box
+
+    emu = signed_emulator(tmp_path, speedup=12.0)
+    th = emu.start_thread()
+    try:
+        rc = mission_box.main(["--connect", f"udpout:127.0.0.1:{emu.link.local_addr[1]}", "--signing-key",
+                               key_file(tmp_path), "--side", "4", "--hold", "0.5", "--json"])
+    finally:
+        emu.stop()
+        th.join(10)
+        emu.close()
+    r = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert rc == 0 and r["disarmed"] and max(r["errors_m"]) < 0.5
+    assert emu.access.stats.total == 0 and emu.vehicle.mission.items
