@@ -1,7 +1,8 @@
 """Telemetry logs (.tlog): each MAVLink packet behind its 8-byte big-endian timestamp in µs.
 
 That is exactly what MAVProxy and QGroundControl write, so mavlogdump.py and those tools
-read our logs and we read theirs.
+read our logs and we read theirs. What we write holds no MAVLink 2 signatures and no
+SETUP_SIGNING (it carries the secret key): a log is shared, a key must not be.
 """
 
 from __future__ import annotations
@@ -11,7 +12,35 @@ import struct
 from pathlib import Path
 from typing import BinaryIO
 
+from pymavlink.dialects.v20 import ardupilotmega as _mavlink
+
 _STAMP = struct.Struct(">Q")
+STX_V2 = 0xFD
+IFLAG_SIGNED = 0x01
+SIGNATURE_LEN = 13
+MSG_ID_SETUP_SIGNING = 256
+
+
+def loggable(frame: bytes) -> bytes | None:
+    """`frame` as it may be logged: a signed MAVLink 2 frame without its signature (flag
+    cleared, CRC over the header recomputed, the 13 bytes gone); None for SETUP_SIGNING.
+    Anything else (MAVLink 1, unsigned, not a frame) is returned unchanged."""
+    if len(frame) < 12 or frame[0] != STX_V2:
+        return frame
+    msg_id = frame[7] | frame[8] << 8 | frame[9] << 16
+    if msg_id == MSG_ID_SETUP_SIGNING:
+        return None
+    if not frame[2] & IFLAG_SIGNED or len(frame) < 12 + SIGNATURE_LEN:
+        return frame
+    cls = _mavlink.mavlink_map.get(msg_id)
+    if cls is None:
+        return frame
+    out = bytearray(frame[:-SIGNATURE_LEN - 2])
+    out[2] &= ~IFLAG_SIGNED & 0xFF
+    crc = _mavlink.x25crc(out[1:])
+    crc.accumulate(bytes((cls.crc_extra,)))
+    out += crc.crc.to_bytes(2, "little")
+    return bytes(out)
 
 
 class TlogWriter:
@@ -36,6 +65,9 @@ class TlogWriter:
         self._pending = False
 
     def write(self, time_us: int, packet: bytes) -> None:
+        packet = loggable(packet)
+        if packet is None:
+            return
         self._f.write(_STAMP.pack(int(time_us)) + packet)
         self.packets += 1
         self.bytes += 8 + len(packet)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import gc
 import math
+import sys
 import threading
 import time
 from dataclasses import dataclass
@@ -28,7 +29,7 @@ from sitl.clock import Clock
 from sitl.codec import Msg
 from sitl.config import SitlConfig
 from sitl.access import Access
-from sitl.link import SCRIPT_PEER, Packer, UdpLink, complete_fields, message_name, strip_signature
+from sitl.link import SCRIPT_PEER, Packer, UdpLink, complete_fields, message_name
 from sitl.signing import Signing, load_key
 from sitl.personality import PERSONALITIES, Mode
 from sitl.vehicle import Vehicle
@@ -128,6 +129,7 @@ class Emulator:
         self.battery = battery.BatteryState()
         self.epoch_unix_s = LOCKSTEP_EPOCH_UNIX_S if cfg.lockstep else time.time()
         self.nonfinite_steps = 0
+        self.log_error = ""
         self.handler_errors = 0
         self.last_handler_error = ""
         self.busy_frac = 0.0
@@ -139,14 +141,27 @@ class Emulator:
     # ------------------------------------------------------------------ output
     def send(self, msg: Msg, peer=None) -> None:
         data = self.link.send(msg, peer)
-        if self.log is not None:  # logs hold no signatures (MAVLink signing guide)
-            self.log.write(self.clock.time_us, strip_signature(data))
+        if self.log is not None:
+            self._log(data)
+
+    def _log(self, data: bytes) -> None:
+        try:
+            self.log.write(self.clock.time_us, data)
+        except OSError as e:  # disk full, file gone: say so loudly, stop logging, keep flying
+            self.log_error = f"{self.cfg.log}: {e.strerror or e} after {self.log.packets} packets"
+            log, self.log = self.log, None
+            try:
+                log.close()
+            except OSError:
+                pass
+            print(f"sitl: LOG LOST: {self.log_error}; logging stopped", file=sys.stderr)
+            self.vehicle.status(codec.MAV_SEVERITY_CRITICAL, "Log write failed; logging stopped")
 
     def _send_bytes(self, data: bytes, peers) -> None:
         for p in peers:
             self.link.send_bytes(data, p)
         if self.log is not None:
-            self.log.write(self.clock.time_us, strip_signature(data))
+            self._log(data)
 
     # ------------------------------------------------------------------ vehicle callbacks
     def _param_changed(self, name: str, value: float) -> None:
@@ -340,10 +355,10 @@ class Emulator:
                 self._receive(inb)
 
     def _receive(self, inb) -> None:
-        if not self.access.admit(inb):  # refused (counted), or SETUP_SIGNING: never logged, it holds the key
+        if not self.access.admit(inb):  # refused (counted), or SETUP_SIGNING (consumed)
             return
         if self.log is not None:
-            self.log.write(self.clock.time_us, inb.raw)
+            self._log(inb.raw)
         try:
             self.vehicle.handle(inb.msg, inb.src_system, inb.src_component, inb.peer)
         except Exception as e:  # a handler bug on odd input must not stop the vehicle; tests assert 0
@@ -412,7 +427,11 @@ class Emulator:
 
     def close(self) -> None:
         if self.log is not None:
-            self.log.close()
+            try:
+                self.log.close()
+            except OSError as e:
+                self.log_error = f"{self.cfg.log}: {e.strerror or e} when closing"
+                print(f"sitl: LOG LOST: {self.log_error}", file=sys.stderr)
         self.link.close()
 
     def start_thread(self, duration_s: float | None = None) -> threading.Thread:
@@ -425,6 +444,6 @@ class Emulator:
         return {"t_s": self.clock.t_s, "ticks": self.clock.tick, "rx_packets": st.rx_packets,
                 "tx_packets": st.tx_packets, "rejects": self.rejects()[0], "overruns": self.clock.overruns,
                 "nonfinite_steps": self.nonfinite_steps,
-                "handler_errors": self.handler_errors, "signing": self.signing.active,
+                "handler_errors": self.handler_errors, "log_error": self.log_error, "signing": self.signing.active,
                 "refused": {k: getattr(self.access.stats, k) for k in
                             ("unsigned", "bad_signature", "replay", "not_gcs", "setup_refused")}}

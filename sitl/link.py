@@ -11,7 +11,7 @@ and unknown message ids are counted in `stats`, never raised.
 
 With MAVLink 2 signing (sitl/signing.py) every received packet carries its verdict (signed,
 unsigned, bad signature, replay) for the emulator's access policy to act on, outgoing packets
-are signed, and the bytes handed over for logging have the signature stripped.
+are signed; ground/tlog.py strips signatures from whatever is logged.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from typing import NamedTuple
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sitl.codec import Msg
-from sitl.signing import IFLAG_SIGNED, SIGNATURE_LEN, Signing, Verdict, is_signed_frame
+from sitl.signing import Signing, Verdict, is_signed_frame
 
 Peer = tuple[str, int]
 SCRIPT_PEER: Peer = ("script", 0)
@@ -35,7 +35,7 @@ class Inbound(NamedTuple):
     src_system: int
     src_component: int
     peer: Peer
-    raw: bytes  # the packet as received, signature stripped (what is logged)
+    raw: bytes  # the packet as received (the log writer strips a signature)
     auth: Verdict = Verdict.UNSIGNED
 
 
@@ -70,22 +70,6 @@ def message_name(msg_id: int) -> str | None:
 _CHAR_FIELD_MESSAGES = frozenset(
     name for name in (getattr(c, "msgname", None) for c in mavlink.mavlink_map.values())
     if name and "char" in getattr(mavlink, f"MAVLink_{name.lower()}_message").fieldtypes)
-
-
-def strip_signature(frame: bytes) -> bytes:
-    """A signed MAVLink 2 frame as it would be unsigned: flag cleared, CRC (which covers the
-    flags) recomputed, the 13 signature bytes gone. Anything else is returned unchanged."""
-    if not is_signed_frame(frame):
-        return frame
-    cls = mavlink.mavlink_map.get(frame[7] | frame[8] << 8 | frame[9] << 16)
-    if cls is None:
-        return frame
-    out = bytearray(frame[:-SIGNATURE_LEN - 2])
-    out[2] &= ~IFLAG_SIGNED & 0xFF
-    crc = mavlink.x25crc(out[1:])
-    crc.accumulate(bytes((cls.crc_extra,)))
-    out += crc.crc.to_bytes(2, "little")
-    return bytes(out)
 
 
 class Packer:
@@ -241,9 +225,8 @@ class UdpLink:
             if got:
                 self._learn(peer)
             for m, s, c, raw in got:
-                if is_signed_frame(raw):
-                    verdict = self.signing.check(raw) if self.signing is not None else Verdict.UNSIGNED
-                    out.append(Inbound(m, s, c, peer, strip_signature(raw), verdict))
+                if self.signing is not None and is_signed_frame(raw):
+                    out.append(Inbound(m, s, c, peer, raw, self.signing.check(raw)))
                 else:
                     out.append(Inbound(m, s, c, peer, raw))
         return out

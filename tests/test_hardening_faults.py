@@ -334,3 +334,18 @@ def test_sitl_shuts_down_cleanly_and_closes_its_log(tmp_path, sig):
         last_ms = max(last_ms, getattr(msg, "time_boot_ms", 0) or 0)
     assert n > 100
     assert last_ms >= 1000 * summary["t_s"] - 100  # telemetry up to the last tick is in the log
+
+
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full (Linux)")
+def test_log_write_failure_is_loud_and_the_vehicle_keeps_running(capsys):
+    b = Bench(log="/dev/full")  # every write fails with ENOSPC, as on a full disk
+    try:
+        b.run(2.0)
+        assert b.emu.log is None and "No space left" in b.emu.log_error
+        assert any("Log write failed" in t for t in b.texts)
+        assert "LOG LOST" in capsys.readouterr().err
+        t_before = b.emu.clock.t_s
+        b.take_off(2.0)
+        assert b.emu.clock.t_s > t_before and b.emu.summary()["log_error"]
+    finally:
+        b.close()

@@ -22,7 +22,8 @@ from sitl import signing as S
 from sitl.access import exposure_warning, is_loopback
 from sitl.codec import Msg
 from sitl.config import SitlConfig, load_config
-from sitl.link import Packer, complete_fields, strip_signature
+from ground.tlog import loggable
+from sitl.link import Packer, complete_fields
 
 M = mavutil.mavlink
 KEY = hashlib.sha256(b"correct horse battery staple").digest()
@@ -83,7 +84,7 @@ def test_verdicts_good_tampered_replay_and_stale_stream():
     tampered[12] ^= 0x01  # one payload bit
     assert rx.check(bytes(tampered)) is S.Verdict.BAD_SIGNATURE
     assert rx.check(signed_frame(OTHER_KEY, now + 6)) is S.Verdict.BAD_SIGNATURE
-    assert rx.check(strip_signature(signed_frame(KEY, now + 7))) is S.Verdict.UNSIGNED
+    assert rx.check(loggable(signed_frame(KEY, now + 7))) is S.Verdict.UNSIGNED
     # a new stream (other link id) more than a minute behind our clock is a replay; within, fine
     assert rx.check(signed_frame(KEY, now - 61 * S.TS_UNITS_PER_S, link_id=3)) is S.Verdict.REPLAY
     assert rx.check(signed_frame(KEY, now - 30 * S.TS_UNITS_PER_S, link_id=4)) is S.Verdict.SIGNED
@@ -108,14 +109,33 @@ def test_no_single_byte_change_passes_the_check(data):
     assert rx.check(bytes(frame)) is not S.Verdict.SIGNED
 
 
-def test_strip_signature_gives_the_unsigned_packet():
+def test_logged_form_has_no_signature_and_no_setup_signing():
     signed = Packer(1, 1, 2, S.Signing(KEY)).pack(heartbeat_msg())
     plain = Packer(1, 1, 2).pack(heartbeat_msg())
     assert len(signed) == len(plain) + S.SIGNATURE_LEN and signed[2] & S.IFLAG_SIGNED
-    assert strip_signature(signed) == plain
-    assert strip_signature(plain) == plain
-    parsed = M.MAVLink(None).parse_buffer(strip_signature(signed))
+    assert loggable(signed) == plain
+    assert loggable(plain) == plain
+    parsed = M.MAVLink(None).parse_buffer(loggable(signed))
     assert parsed[0].get_type() == "HEARTBEAT"
+    setup = Msg("SETUP_SIGNING", complete_fields("SETUP_SIGNING", {"target_system": 1, "secret_key": list(KEY)}))
+    assert loggable(Packer(255, 190).pack(setup)) is None
+    assert loggable(Packer(255, 190, 2, S.Signing(KEY)).pack(setup)) is None
+
+
+def signed_tlog_packets(path) -> tuple[int, int, set]:
+    """(packets, signed packets, message names) of a tlog, read with pymavlink."""
+    mlog = mavutil.mavlink_connection(str(path), dialect="ardupilotmega")
+    n = signed = 0
+    names = set()
+    while (m := mlog.recv_match()) is not None:
+        if m.get_type() == "BAD_DATA":
+            continue
+        buf = m.get_msgbuf()
+        n += 1
+        signed += bool(buf[0] == 0xFD and buf[2] & 1)
+        names.add(m.get_type())
+    mlog.close()
+    return n, signed, names
 
 
 def test_config_refuses_signing_with_mavlink1_and_bad_gcs_ids(tmp_path):
@@ -172,15 +192,8 @@ def test_signed_client_flies_and_telemetry_is_signed(tmp_path):
         g.wait("LOCAL_POSITION_NED", lambda m: m.z < -2.8, sim_s=10)
         assert g.m.mav.signing.goodsig_count > 50 and g.m.mav.signing.badsig_count == 0
         assert emu.access.stats.total == 0
-    # the log holds no signatures and still reads with pymavlink
-    mlog = mavutil.mavlink_connection(str(log), dialect="ardupilotmega")
-    n = signed = 0
-    while (m := mlog.recv_match()) is not None:
-        if m.get_type() == "BAD_DATA":
-            continue
-        n += 1
-        signed += bool(m.get_msgbuf()[0] == 0xFD and m.get_msgbuf()[2] & 1)
-    assert n > 200 and signed == 0
+    n, signed, names = signed_tlog_packets(log)  # no signatures, and it still reads with pymavlink
+    assert n > 200 and signed == 0 and "COMMAND_LONG" in names
 
 
 def test_unsigned_client_is_refused_but_its_heartbeat_counts(tmp_path):
@@ -232,7 +245,8 @@ def test_replayed_command_is_refused(tmp_path):
 def test_setup_signing_from_loopback_enables_then_disables(tmp_path):
     kf = tmp_path / "store.key"
     kf.write_text("00" * 32 + "\n")  # all zero: signing off, and where SETUP_SIGNING persists
-    with Running(make_emulator(signing_key=str(kf))) as (emu, g):
+    log = tmp_path / "setup.tlog"
+    with Running(make_emulator(signing_key=str(kf), log=str(log))) as (emu, g):
         assert not emu.signing.active
         g.mav.setup_signing_send(1, 1, list(KEY), S.unix_to_ts(time.time()))
         g.fly_for(0.5)
@@ -246,6 +260,25 @@ def test_setup_signing_from_loopback_enables_then_disables(tmp_path):
         finally:
             signed.close()
         assert not emu.signing.active and S.load_key(kf) == bytes(32)
+    n, signed, names = signed_tlog_packets(log)
+    assert n > 100 and signed == 0 and "SETUP_SIGNING" not in names  # the key never reaches a log
+
+
+def test_recorder_strips_signatures(tmp_path):
+    from ground.recorder import Recorder
+
+    emu = signed_emulator(tmp_path)
+    th = emu.start_thread()
+    out = tmp_path / "rec.tlog"
+    try:
+        rec = Recorder(f"udpout:127.0.0.1:{emu.link.local_addr[1]}", out)  # its heartbeats may be unsigned
+        stats = rec.run(duration_s=1.5)
+    finally:
+        emu.stop()
+        th.join(10)
+        emu.close()
+    n, signed, names = signed_tlog_packets(out)
+    assert stats.packets > 20 and n == stats.packets and signed == 0 and "ATTITUDE" in names
 
 
 def test_gcs_sysid_allow_list(tmp_path):
