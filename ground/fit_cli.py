@@ -5,6 +5,8 @@ thrust), a GP-NARX, or both (`--roll pm|gp|both`, ...); `--fly SUB=pm|gp|auto` p
 emulator flies when both are kept (default auto: the one with the lower free-run RMSE; the
 thesis's hybrid, PM attitude + GP thrust, is `--fly thrust=gp`).
 An ARX(2,1)+delay baseline is always fitted and stored for validate to report.
+GP-NARX: by default on top of the process model (`--gp-mean pm`) and, for roll, pitch and yaw
+rate, odd about the trim (`--gp-odd`); see ground.identify.fit_gp and models.narx.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ import math
 from ground.cli import CliError
 from ground.flight_select import FlightError, Selection, load
 from ground.flightlog import MissingSignals
-from ground.identify import SUBSYSTEMS, FitOptions, fit_hybrid, no_progress, stderr_progress
+from ground.identify import GP_MEANS, SUBSYSTEMS, FitOptions, fit_hybrid, no_progress, stderr_progress
 from models.schema import dump_document
 
 
@@ -69,8 +71,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--gp-sparse", type=int, default=None, metavar="M",
                    help="use a sparse GP with M inducing points on every row instead")
     p.add_argument("--gp-restarts", type=int, default=2, help="marginal-likelihood optimiser restarts")
-    p.add_argument("--gp-linear-mean", action="store_true",
-                   help="fit each GP-NARX on top of a linear (ARX) mean (reverts to it away from the data)")
+    p.add_argument("--gp-mean", choices=("auto", *GP_MEANS), default="pm",
+                   help="GP-NARX prior mean: pm (default: the fitted process model, the GP on its residual; "
+                        "zero where the process model is a static gain), zero (plain GP-NARX, the thesis's), arx "
+                        "(one-step least squares), or auto (zero or pm, whichever free-runs better on held-out data)")
+    p.add_argument("--gp-linear-mean", action="store_true", help="same as --gp-mean arx")
+    p.add_argument("--gp-odd", default="roll,pitch,yaw_rate", metavar="SUBS",
+                   help="subsystems whose GP-NARX is fitted odd about the trim (mirrored command -> mirrored "
+                        "response; no free-run offset at rest), comma-separated, or 'none' (default: %(default)s)")
     p.add_argument("--tilt-max-deg", type=float, default=45.0,
                    help="roll/pitch reference clamp of the flown model (the autopilot's, e.g. PX4 MPC_MAN_TILT_MAX)")
     p.add_argument("--yaw-rate-max-deg-s", type=float, default=200.0, help="yaw-rate reference clamp")
@@ -103,12 +111,17 @@ def run(args: argparse.Namespace) -> int:
         raise CliError("--tilt-max-deg must be in (0, 90] and --yaw-rate-max-deg-s > 0")
     if args.gp_n_max < 10:
         raise CliError("--gp-n-max must be >= 10")
+    odd = () if args.gp_odd.strip() in ("", "none") else tuple(x.strip().replace("-", "_") for x in args.gp_odd.split(","))
+    if any(x not in SUBSYSTEMS for x in odd):
+        raise CliError(f"--gp-odd expects 'none' or a comma-separated list of {', '.join(SUBSYSTEMS)}, got {args.gp_odd!r}")
+    mean = "arx" if args.gp_linear_mean else args.gp_mean
     progress = no_progress if args.quiet else stderr_progress
     flights = load_or_fail(args.flights, sel)
     progress(f"fit: {len(flights)} segment(s) from {len(args.flights)} file(s)")
     opts = FitOptions(methods=methods, fly=fly, thrust_pm=args.thrust_pm, mass_kg=args.mass_kg,
                       gp_n_max=args.gp_n_max, gp_sparse_inducing=args.gp_sparse, gp_restarts=args.gp_restarts,
-                      seed=args.seed, gp_linear_mean=args.gp_linear_mean, tilt_max_rad=math.radians(args.tilt_max_deg),
+                      seed=args.seed, gp_means=("zero", "pm") if mean == "auto" else (mean,),
+                      gp_odd=odd, tilt_max_rad=math.radians(args.tilt_max_deg),
                       yaw_rate_max_rad_s=math.radians(args.yaw_rate_max_deg_s))
     notes = args.notes or f"fitted by mavquad fit from {', '.join(args.flights)} ({sel})"
     try:

@@ -22,6 +22,7 @@ from models.arx import Arx
 from models.process import Fopdt, StaticGain
 
 SUBSYSTEMS = ("roll", "pitch", "yaw_rate", "thrust")
+GP_MEANS = ("zero", "arx", "pm")  # the GP-NARX prior means fit_gp offers
 INPUT = {"roll": "roll_ref_rad", "pitch": "pitch_ref_rad", "yaw_rate": "yaw_rate_ref_rad_s",
          "thrust": "thrust_ref_norm"}
 OUTPUT = {"roll": "roll_rad", "pitch": "pitch_rad", "yaw_rate": "yaw_rate_rad_s", "thrust": "thrust_n"}
@@ -323,7 +324,8 @@ class GpFit:
 def fit_gp(data: Sequence[tuple[np.ndarray, np.ndarray]], dt_s: float, lags: int = 2, delay_s: float = 0.0,
            decimate: int = 1, n_max: int = 1000, hyper_subset: int | None = 400,
            sparse_inducing: int | None = None, restarts: int = 2,
-           rng: np.random.Generator | None = None, linear_mean: bool = False) -> GpFit:
+           rng: np.random.Generator | None = None, mean: str = "zero",
+           odd_about: Sequence[float] | None = None, pm: Fopdt | None = None) -> GpFit:
     """GP-NARX by maximum marginal likelihood (models.gp / models.narx).
 
     The NARX runs at dt_s * decimate. Why decimate: at 100 Hz successive attitude samples
@@ -335,41 +337,44 @@ def fit_gp(data: Sequence[tuple[np.ndarray, np.ndarray]], dt_s: float, lags: int
     about y(t). Above n_max rows the exact GP trains on rows thinned evenly in time, and
     its hyperparameters are searched on a random `hyper_subset` of those; with
     sparse_inducing every row goes to a sparse GP with that many inducing points.
+
+    mean (GP_MEANS): the GP's prior mean. "zero": the plain GP-NARX (the thesis's); "arx":
+    a linear mean by one-step least squares; "pm": the process model `pm` (fitted by free
+    run, so its gain and trim are right) as the mean, the GP on what it misses, so far from
+    the data and at rest the model is the process model rather than drifting to the GP's
+    constant prior. odd_about (models.narx) fits the map odd about that trim.
     """
     from models.gp import ExactGP, SparseGP
-    from models.narx import NarxModel, regressors
+    from models.narx import NarxModel
 
     rng = rng if rng is not None else np.random.default_rng(0)
     ts = dt_s * decimate
     delay = int(math.floor(delay_s / ts + 1e-9))
     us = [np.asarray(u, float)[::decimate] for u, _ in data]
     ys = [np.asarray(y, float)[::decimate] for _, y in data]
-    parts = [regressors(u, y, lags, delay) for u, y in zip(us, ys) if len(y) > lags + delay + 1]
-    if not parts:
+    keep = [i for i, y in enumerate(ys) if len(y) > lags + delay + 1]
+    if not keep:
         raise ValueError("GP fit: records too short for the regressors")
-    x = np.vstack([p[0] for p in parts])
-    t = np.concatenate([p[1] for p in parts])
-    coef = None
-    if linear_mean:  # linear (ARX) mean, GP on its residual: see models.narx.NarxModel
-        a = np.hstack([x, np.ones((len(t), 1))])
-        coef = np.linalg.lstsq(a, t, rcond=None)[0]
-        t = t - a @ coef
-    if sparse_inducing:
-        gp = SparseGP(min(sparse_inducing, len(t)), "vfe")
-        gp.fit(x, t, restarts=restarts, rng=rng, hyper_subset=hyper_subset)
+    if mean == "pm":
+        from models.narx import process_mean
+
+        if not isinstance(pm, Fopdt):
+            raise ValueError("GP fit: mean 'pm' needs a FOPDT process model")
+        linear_mean: bool | np.ndarray = process_mean(pm, ts, lags, delay)
+    elif mean in ("zero", "arx"):
+        linear_mean = mean == "arx"
     else:
-        gp = ExactGP()
-        if len(t) > n_max:
-            keep = np.linspace(0, len(t) - 1, n_max).round().astype(int)
-            x, t = x[keep], t[keep]
-        gp.fit(x, t, restarts=restarts, rng=rng, hyper_subset=hyper_subset)
-    narx = NarxModel(gp, lags=lags, delay=delay, linear_mean=coef is not None)
-    narx.n_inputs = 1
-    if coef is not None:
-        narx.coef, narx.coef0 = coef[:-1].copy(), float(coef[-1])
+        raise ValueError(f"GP fit: mean must be one of {GP_MEANS}, got {mean!r}")
+    if sparse_inducing:  # every row, M inducing inputs (M >= rows: exactly the exact GP)
+        narx = NarxModel(SparseGP(sparse_inducing, "vfe"), lags, delay, linear_mean, odd_about)
+        narx.fit([us[i] for i in keep], [ys[i] for i in keep], restarts=restarts, rng=rng)
+    else:
+        narx = NarxModel(ExactGP(), lags, delay, linear_mean, odd_about)
+        narx.fit([us[i] for i in keep], [ys[i] for i in keep], n_max=n_max, restarts=restarts, rng=rng,
+                 hyper_subset=hyper_subset)
     y_hat = np.concatenate([simulate_gp(narx, u, y) for u, y in zip(us, ys)])
     y_all = np.concatenate(ys)
-    return GpFit(narx, ts, len(t), rmse(y_hat, y_all), fit_percent(y_hat, y_all))
+    return GpFit(narx, ts, narx.n_train, rmse(y_hat, y_all), fit_percent(y_hat, y_all))
 
 
 def simulate_gp(narx: Any, u: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -418,10 +423,18 @@ class FitOptions:
         "roll": ((2, 2), (4, 2), (8, 2), (4, 1)), "pitch": ((2, 2), (4, 2), (8, 2), (4, 1)),
         "yaw_rate": ((2, 2), (4, 2), (8, 2), (4, 1)), "thrust": ((1, 2), (2, 2), (4, 2))})
     gp_holdout: float = 0.25
-    # GP-NARX on top of a linear (ARX) mean. Measured (tools/ident_report.py): real PX4 yaw
-    # rate 78.6 -> 88.1 % fit, noisy all-GP ax 0.33 -> 0.27 m/s², but noise-free roll GP
-    # 90.7 -> 76.6 %; so off by default until candidates choose it on held-out data.
-    gp_linear_mean: bool = False
+    # The GP's prior means (fit_gp) tried with every candidate; select_gp keeps the best on
+    # held-out data ("pm" only where the process model is a FOPDT; "zero" otherwise).
+    # Measured with tools/ident_report.py (seed 0): "pm" alone gives the best GP free runs
+    # nearly everywhere (noise-free all-GP Table II ax 0.167 -> 0.033 m/s², noisy 0.306 ->
+    # 0.081); letting the hold-out choose between "zero" and "pm" (--gp-mean auto) picked
+    # "zero" where it then validated worse (noise-free all-GP ax 0.19); "arx" cost
+    # noise-free roll GP 90.7 -> 76.6 % fit.
+    gp_means: tuple[str, ...] = ("pm",)
+    # Subsystems whose GP-NARX is fitted odd about the trim (u = 0, y = the process model's
+    # zero-input output): see models.narx. Attitude and yaw-rate loops of a symmetric
+    # vehicle are; thrust (0..1 -> N) is not.
+    gp_odd: tuple[str, ...] = ("roll", "pitch", "yaw_rate")
     gp_sparse_inducing: int | None = None
     gp_restarts: int = 2
     max_delay_s: float = 0.4
@@ -481,10 +494,13 @@ def fit_hybrid(flights: Sequence[Uniform], opts: FitOptions | None = None,
             td = pm.model.td_s if isinstance(pm.model, Fopdt) else 0.0
             # one stream per subsystem: a subsystem's GP does not change with which others are fitted
             rng = np.random.default_rng([opts.seed, SUBSYSTEMS.index(sub)])
-            g, scores = select_gp(data, dt, td, opts.gp_candidates.get(sub, ((1, opts.lags),)), opts, rng, progress)
+            odd = (pm.model.bias, 0.0) if sub in opts.gp_odd else None
+            g, g_mean, scores = select_gp(data, dt, td, opts.gp_candidates.get(sub, ((1, opts.lags),)), opts, rng,
+                                  progress, odd, pm.model if isinstance(pm.model, Fopdt) else None)
             gp, gp_dt = g.model, g.dt_s
             row["gp"] = {"n_train": g.n_train, "rmse": g.rmse, "fit_pct": g.fit_pct, "delay": g.model.delay,
-                         "sample_time_s": g.dt_s, "lags": g.model.lags, "holdout_rmse": scores}
+                         "sample_time_s": g.dt_s, "lags": g.model.lags, "mean": g_mean,
+                         "odd_about": g.model.odd_about, "holdout_rmse": scores}
             progress(f"  gp  N={g.n_train}  free-run RMSE {g.rmse:.4g} {UNIT[sub]}")
         keep_pm = method in ("pm", "both")
         fly = opts.fly.get(sub, "auto")
@@ -510,8 +526,10 @@ def fit_hybrid(flights: Sequence[Uniform], opts: FitOptions | None = None,
 
 
 def select_gp(data, dt: float, td_s: float, candidates, opts: FitOptions, rng: np.random.Generator,
-              progress: Progress = no_progress) -> tuple[GpFit, dict[str, float]]:
-    """Pick the GP-NARX sample rate and lags by free-run RMSE on held-out data.
+              progress: Progress = no_progress, odd_about: Sequence[float] | None = None,
+              pm: Fopdt | None = None) -> tuple[GpFit, str, dict[str, float]]:
+    """Pick the GP-NARX sample rate, lags and prior mean (opts.gp_means) by free-run RMSE
+    on held-out data; returns (fit, mean, scores).
 
     One-step GP-NARX fits are fragile in free run (a map that predicts the next sample well
     can still drift when fed its own outputs), and which rate/lags work depends on the data:
@@ -526,13 +544,21 @@ def select_gp(data, dt: float, td_s: float, candidates, opts: FitOptions, rng: n
         k = int(len(y) * (1.0 - opts.gp_holdout))
         fit_part.append((u[:k], y[:k]))
         hold_part.append((u[k:], y[k:]))
+    means = [m for m in opts.gp_means if m != "pm" or pm is not None] or ["zero"]
+    trials = [(dec, lags, m) for dec, lags in candidates for m in means]
+    # each trial draws from its own stream, so its GP does not depend on which others are tried
+    base = int(rng.integers(2 ** 62))
+
+    def stream(dec: int, lags: int, mean: str) -> np.random.Generator:
+        return np.random.default_rng([base, dec, lags, GP_MEANS.index(mean)])
+
     scores: dict[str, float] = {}
     best = None
-    if len(candidates) > 1:
-        for dec, lags in candidates:
+    if len(trials) > 1:
+        for dec, lags, mean in trials:
             try:
                 g = fit_gp(fit_part, dt, lags, td_s, dec, opts.gp_n_max, opts.gp_hyper_subset,
-                           opts.gp_sparse_inducing, opts.gp_restarts, rng, opts.gp_linear_mean)
+                           opts.gp_sparse_inducing, opts.gp_restarts, stream(dec, lags, mean), mean, odd_about, pm)
             except ValueError:
                 continue
             sub = Subsystem("gp", None, g.model, g.dt_s)
@@ -540,19 +566,19 @@ def select_gp(data, dt: float, td_s: float, candidates, opts: FitOptions, rng: n
             # generalise badly nor diverge on the data it was trained on
             e = max(_free_run_rmse(sub, hold_part, dt), _free_run_rmse(sub, fit_part, dt))
             e = e if math.isfinite(e) else math.inf
-            key = f"{1 / g.dt_s:g}Hz_L{lags}"
+            key = f"{1 / g.dt_s:g}Hz_L{lags}_{mean}"
             scores[key] = e
             progress(f"  gp  candidate {key}: free-run RMSE {e:.4g} (worse of hold-out, training part)")
             if best is None or e < best[0]:
-                best = (e, g)
+                best = (e, g, mean)
     if best is not None:
         # kept as trained: a refit on all the data is a different (unvalidated) GP, and
         # GP-NARX free runs are sensitive enough to that to matter
-        return best[1], scores
-    dec, lags = candidates[0]
+        return best[1], best[2], scores
+    dec, lags, mean = trials[0]
     g = fit_gp(data, dt, lags, td_s, dec, opts.gp_n_max, opts.gp_hyper_subset, opts.gp_sparse_inducing,
-               opts.gp_restarts, rng, opts.gp_linear_mean)
-    return g, scores
+               opts.gp_restarts, stream(dec, lags, mean), mean, odd_about, pm)
+    return g, mean, scores
 
 
 def _free_run_rmse(sub: Any, records, dt: float) -> float:

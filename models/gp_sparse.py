@@ -224,12 +224,14 @@ class SparseGP(GPBase):
 
     def fit(self, x: Any, y: Any, restarts: int = 3, rng: np.random.Generator | None = None,
             max_iter: int = 200, hyper: str = "vfe", polish_evals: int | None = None,
-            theta: Any = None, inducing_inputs: Any = None) -> "SparseGP":
+            theta: Any = None, inducing_inputs: Any = None, odd: bool = False) -> "SparseGP":
         """Fit on X (N, D), y (N,).
 
         polish_evals caps the evaluations of the polish (None: to convergence). theta (log
         space) fixes the hyperparameters and skips the search. inducing_inputs (M, D, raw
-        units) fixes Z; with M >= N and no Z given, Z = X."""
+        units) fixes Z; with M >= N and no Z given, Z = X. odd: the data are symmetric about
+        their mean (models.narx odd_about), so the chosen inducing inputs are M // 2 and
+        their mirrors, which keeps the approximate posterior mean odd as well."""
         if hyper not in ("vfe", "sparse", "screen"):
             raise ValueError(f"hyper must be 'vfe', 'sparse' or 'screen', got {hyper!r}")
         x, y, xs, ys, rng = self._start_fit(x, y, rng)
@@ -250,7 +252,12 @@ class SparseGP(GPBase):
         elif self.n_inducing >= x.shape[0]:
             z_raw = x.copy()               # exactly the training inputs: M = N equals exact
         else:
-            z_raw = inducing_for(self.theta, xs, self.n_inducing, rng) * self.scaler.x_scale + self.scaler.x_mean
+            if odd:
+                half = inducing_for(self.theta, xs, max(self.n_inducing // 2, 1), rng)
+                z_std = np.vstack([half, -half])
+            else:
+                z_std = inducing_for(self.theta, xs, self.n_inducing, rng)
+            z_raw = z_std * self.scaler.x_scale + self.scaler.x_mean
         self.inputs = z_raw
         zs = self.scaler.x(z_raw)          # what _build_cache derives: one source of truth
         if theta is None and hyper == "sparse":

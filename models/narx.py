@@ -5,6 +5,14 @@ values in input order, lag by lag: [u_1(t-1), .., u_m(t-1), u_1(t-2), ..].
 
 Fit is one-step (regressors from measured outputs); validation is the free-run simulation,
 which feeds its own predictions back.
+
+Odd symmetry (`odd_about`): attitude and yaw-rate loops of a symmetric vehicle respond to a
+mirrored command with the mirrored output about their trim (u_c, y_c). Training on every
+regressor row and its mirror 2c - x (target 2 y_c - y) makes the posterior mean exactly odd
+about that point: f(2c - x) = 2 y_c - f(x), so at rest (u = u_c, y = y_c) the model stays
+there. Without it a GP-NARX has a small free-run offset wherever the data are not perfectly
+balanced, and an offset in yaw rate is integrated into yaw, which rotates the horizontal
+accelerations of the whole vehicle (thesis Table II).
 """
 
 from __future__ import annotations
@@ -13,7 +21,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from models.gp import gp_from_dict
+from models.gp import SparseGP, gp_from_dict
 from models.gp_base import GPBase
 from models.schema import Fields
 
@@ -44,22 +52,84 @@ def regressors(u: Any, y: Any, lags: int = 2, delay: int = 0) -> tuple[np.ndarra
     return np.hstack(cols), y[t0:].copy()
 
 
+def process_mean(model: Any, ts_s: float, lags: int, delay: int) -> np.ndarray:
+    """Linear-mean coefficients (regressor order, then the constant) that make the NARX
+    mean the process model's exact one-step map at the NARX sample time ts_s:
+    y(t) = a y(t-1) + b0 u(t-1-n) + b1 u(t-2-n) + c (models.process.Fopdt.discretise).
+    An input term outside the regressor's input lags (short L) goes to the nearest one."""
+    dd = model.discretise(ts_s)
+    coef = np.zeros(2 * lags + 1)
+    coef[0] = dd.a
+    for j, b in ((dd.n - delay, dd.b0), (dd.n - delay + 1, dd.b1)):
+        coef[lags + min(max(j, 0), lags - 1)] += b
+    coef[-1] = dd.c
+    return coef
+
+
+def training_set(parts: Sequence[tuple[np.ndarray, np.ndarray]], lags: int, n_inputs: int,
+                 linear_mean: bool | Sequence[float] = False, odd_about: Sequence[float] | None = None,
+                 n_max: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """(X, target, linear-mean coefficients or None) for the GP from per-record regressors.
+
+    odd_about = [y_c, u_c1 .. u_cm] appends every row's mirror (see the module doc).
+    linear_mean True: a linear (ARX) mean by least squares on all rows (mirrored ones
+    included, so it is odd about the same point); a sequence: those fixed coefficients
+    (e.g. process_mean). The GP gets the residual. n_max thins the rows evenly in
+    time; with odd_about the originals are thinned to n_max // 2 and each keeps its mirror,
+    so the set stays exactly symmetric."""
+    x = np.vstack([p[0] for p in parts])
+    t = np.concatenate([p[1] for p in parts])
+    n = len(t)
+    if odd_about is not None:
+        c = np.asarray(odd_about, dtype=float)
+        if c.shape != (1 + n_inputs,):
+            raise ValueError(f"odd_about needs {1 + n_inputs} numbers (y, then each input), got {c.size}")
+        centre = np.concatenate([np.full(lags, c[0]), np.tile(c[1:], lags)])
+        x = np.vstack([x, 2.0 * centre - x])
+        t = np.concatenate([t, 2.0 * c[0] - t])
+    coef = None
+    if linear_mean is not False:
+        a = np.hstack([x, np.ones((len(t), 1))])
+        if linear_mean is True:
+            coef = np.linalg.lstsq(a, t, rcond=None)[0]
+        else:
+            coef = np.asarray(linear_mean, dtype=float)
+            if coef.shape != (x.shape[1] + 1,):
+                raise ValueError(f"linear mean needs {x.shape[1] + 1} coefficients, got {coef.size}")
+        t = t - a @ coef
+    if n_max is not None:
+        half = n_max // 2 if odd_about is not None else n_max
+        if n > half:
+            keep = np.linspace(0, n - 1, half).round().astype(int)
+            keep = np.concatenate([keep, keep + n]) if odd_about is not None else keep
+            x, t = x[keep], t[keep]
+    return x, t, coef
+
+
 class NarxModel:
     """A GP (ExactGP or SparseGP) used as the NARX map f, optionally on top of a linear
-    (ARX) mean: f(x) = c·x + c0 + GP(x). The linear mean carries the dynamics' gain and
-    equilibrium, so far from the data (and at rest) the model reverts to the ARX map rather
-    than to the GP's constant prior mean, which biases integrated outputs (yaw from yaw rate)."""
+    mean: f(x) = c·x + c0 + GP(x). The linear mean carries the dynamics' gain and
+    equilibrium, so far from the data (and at rest) the model reverts to it rather than to
+    the GP's constant prior mean, which biases integrated outputs (yaw from yaw rate).
+    linear_mean True fits it by one-step least squares (ARX); a sequence of D + 1 numbers
+    fixes it, e.g. the free-run-fitted process model's one-step map (process_mean), so the
+    GP only models what that model misses.
+    odd_about = [y_c, u_c1 .. u_cm] fits an odd map about that trim (module doc); it is
+    stored with the model as a record of how it was trained (predictions need only the GP)."""
 
-    def __init__(self, gp: GPBase, lags: int = 2, delay: int = 0, linear_mean: bool = False):
+    def __init__(self, gp: GPBase, lags: int = 2, delay: int = 0, linear_mean: bool | Sequence[float] = False,
+                 odd_about: Sequence[float] | None = None):
         if lags < 1 or delay < 0:
             raise ValueError(f"need lags >= 1 and delay >= 0, got {lags}, {delay}")
         self.gp = gp
         self.lags = int(lags)
         self.delay = int(delay)
         self.n_inputs: int | None = None
-        self.linear_mean = bool(linear_mean)
+        self.linear_mean = linear_mean if isinstance(linear_mean, bool) else [float(v) for v in linear_mean]
+        self.odd_about = None if odd_about is None else [float(v) for v in odd_about]
         self.coef: np.ndarray | None = None  # linear mean: (D,) coefficients, then the bias
         self.coef0 = 0.0
+        self.n_train: int | None = None  # GP training rows of the last fit (not stored)
 
     def mean_one(self, x: np.ndarray) -> float:
         """Posterior mean at one regressor (the emulator's path)."""
@@ -71,24 +141,24 @@ class NarxModel:
         """Samples of history the first prediction needs (L + d)."""
         return self.lags + self.delay
 
-    def fit(self, u: Any, y: Any, **fit_kwargs: Any) -> "NarxModel":
+    def fit(self, u: Any, y: Any, n_max: int | None = None, **fit_kwargs: Any) -> "NarxModel":
         """One-step fit. u, y: one record, or lists of records (separate flights or
-        segments; regressors never straddle two). fit_kwargs go to the GP's fit."""
+        segments; regressors never straddle two). n_max thins the training rows evenly
+        (training_set); fit_kwargs go to the GP's fit."""
         if isinstance(y, (list, tuple)):
             parts = [regressors(ui, yi, self.lags, self.delay) for ui, yi in zip(u, y, strict=True)]
             if not parts:
                 raise ValueError("no records to fit")
-            x = np.vstack([p[0] for p in parts])
-            t = np.concatenate([p[1] for p in parts])
             self.n_inputs = _as_inputs(u[0]).shape[1]
         else:
-            x, t = regressors(u, y, self.lags, self.delay)
+            parts = [regressors(u, y, self.lags, self.delay)]
             self.n_inputs = _as_inputs(u).shape[1]
-        if self.linear_mean:
-            a = np.hstack([x, np.ones((x.shape[0], 1))])
-            c = np.linalg.lstsq(a, t, rcond=None)[0]
-            self.coef, self.coef0 = c[:-1].copy(), float(c[-1])
-            t = t - a @ c
+        x, t, coef = training_set(parts, self.lags, self.n_inputs, self.linear_mean, self.odd_about, n_max)
+        self.n_train = len(t)
+        if coef is not None:
+            self.coef, self.coef0 = coef[:-1].copy(), float(coef[-1])
+        if self.odd_about is not None and isinstance(self.gp, SparseGP):
+            fit_kwargs.setdefault("odd", True)  # mirrored inducing inputs: the sparse mean stays odd
         self.gp.fit(x, t, **fit_kwargs)
         return self
 
@@ -155,6 +225,8 @@ class NarxModel:
         d = {"lags": self.lags, "delay": self.delay, "n_inputs": self.n_inputs, "gp": self.gp.to_dict()}
         if self.coef is not None:
             d["linear_mean"] = [float(v) for v in self.coef] + [self.coef0]
+        if self.odd_about is not None:
+            d["odd_about"] = list(self.odd_about)
         return d
 
     @classmethod
@@ -165,11 +237,12 @@ class NarxModel:
         n_inputs = f.get_int("n_inputs", min=1)
         gp = gp_from_dict(f.get_any("gp"), source, f.key("gp"))
         lin = f.get_floats("linear_mean") if f.has("linear_mean") else None
+        odd = f.get_floats("odd_about", length=1 + n_inputs) if f.has("odd_about") else None
         f.done()
         if gp.input_dim != lags * (1 + n_inputs):
             raise f.error("gp", f"has {gp.input_dim} inputs, lags {lags} and n_inputs {n_inputs} "
                                 f"need {lags * (1 + n_inputs)}")
-        m = cls(gp, lags, delay, linear_mean=lin is not None)
+        m = cls(gp, lags, delay, linear_mean=False if lin is None else list(lin), odd_about=odd)
         m.n_inputs = n_inputs
         if lin is not None:
             if len(lin) != gp.input_dim + 1:
