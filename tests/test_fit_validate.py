@@ -32,6 +32,20 @@ def fitted(request):
     return request.param, vehicle, summary, validate(vehicle, uniform_from_log(val))
 
 
+def test_gp_means_and_symmetry_per_subsystem(fitted):
+    """Defaults: every FOPDT subsystem's GP sits on its process model and is odd about the
+    trim (u = 0, y = the process model's bias); thrust (static gain) is a plain GP-NARX."""
+    _, vehicle, summary, _ = fitted
+    for sub in ("roll", "pitch", "yaw_rate"):
+        narx = vehicle.config.subsystem(sub).gp
+        assert summary.rows[sub]["gp"]["mean"] == "pm"
+        assert narx.odd_about == [vehicle.config.subsystem(sub).pm.bias, 0.0]
+        assert narx.coef is not None
+    thrust = vehicle.config.thrust.gp
+    assert summary.rows["thrust"]["gp"]["mean"] == "zero"
+    assert thrust.odd_about is None and thrust.coef is None
+
+
 def test_recovered_process_models_are_physical(fitted):
     _, vehicle, summary, _ = fitted
     roll = vehicle.config.roll.pm
@@ -51,6 +65,9 @@ def test_validation_beats_the_thesis_tables(fitted):
     assert rep.table1["thrust"]["gp"]["rmse"] <= t1["gp"]["thrust"]
     for axis in ("ax", "ay", "az"):
         assert rep.table2["hybrid"][axis] <= 0.18, (name, axis)
+        # every subsystem a GP-NARX, yaw integrated from the GP's yaw rate: a free-run yaw-rate
+        # offset would rotate the horizontal accelerations (odd GP on the process model: none)
+        assert rep.table2["gp"][axis] <= 0.18, (name, axis)
     # noise-free must do far better than a real vehicle
     if name == "noise-free":
         assert rep.table1["roll"]["pm"]["rmse"] < 0.3 * t1["pm"]["roll"]

@@ -176,3 +176,92 @@ def test_linear_mean_round_trip_and_rest_equilibrium():
     d = model.to_dict()
     with pytest.raises(SchemaError, match="'yaw_rate.linear_mean'"):
         NarxModel.from_dict({**d, "linear_mean": d["linear_mean"][:-1]}, "m.yaml", "yaw_rate")
+
+
+def _biased_odd_system(u: np.ndarray, y_c: float) -> np.ndarray:
+    """nonlinear_system shifted to a trim: odd about (u = 0, y = y_c)."""
+    return nonlinear_system(u) + y_c
+
+
+@pytest.mark.parametrize("make, tol", [(lambda: ExactGP(), 1e-9), (lambda: SparseGP(40, "vfe"), 1e-7)],
+                         ids=["exact", "sparse"])  # sparse: rounding of its worse-conditioned solve
+def test_odd_about_makes_the_mean_odd_and_rest_exact(make, tol):
+    """odd_about = (y_c, u_c): the posterior mean satisfies f(2c - x) = 2 y_c - f(x) at any
+    input (mirrored training rows; mirrored inducing inputs for the sparse GP), so a free
+    run at rest stays exactly at the trim, even trained on data whose input is not
+    balanced (an offset the plain GP keeps)."""
+    rng = np.random.default_rng(21)
+    y_c = 0.05
+    u = steps(400, rng, -0.6, 1.0)            # unbalanced: mean input ~0.2
+    y = _biased_odd_system(u, y_c) + 0.02 * rng.normal(size=400)
+    model = NarxModel(make(), lags=2, odd_about=(y_c, 0.0)).fit(u, y, restarts=1, rng=np.random.default_rng(2))
+    centre = np.array([y_c, y_c, 0.0, 0.0])
+    xs = np.random.default_rng(3).uniform(-1.0, 1.0, (50, 4)) + centre
+    for x in xs:
+        assert model.mean_one(2 * centre - x) == pytest.approx(2 * y_c - model.mean_one(x), abs=tol)
+    rest = model.simulate(np.zeros(300), [y_c, y_c])
+    assert np.max(np.abs(rest - y_c)) < tol
+    plain = NarxModel(make(), lags=2).fit(u, y, restarts=1, rng=np.random.default_rng(2))
+    drift = plain.simulate(np.zeros(300), [y_c, y_c])
+    assert np.max(np.abs(drift - y_c)) > 1e-4    # what the symmetry removes
+
+
+def test_process_mean_is_the_exact_one_step_fopdt():
+    """process_mean(Fopdt) at the NARX rate reproduces the process model's own simulation
+    sample for sample (fractional dead time included), so a GP on top of it that learns a
+    zero residual is the process model."""
+    from models.narx import process_mean
+    from models.process import Fopdt
+
+    pm = Fopdt(k=1.2, tp_s=0.09, td_s=0.065, bias=0.01)
+    ts = 0.02
+    u = steps(500, np.random.default_rng(4))
+    y = pm.simulate(u, ts, 0.01)
+    delay = int(np.floor(pm.td_s / ts))
+    coef = process_mean(pm, ts, 2, delay)
+    x, t = regressors(u, y, 2, delay)
+    np.testing.assert_allclose(x @ coef[:-1] + coef[-1], t, rtol=0, atol=1e-12)
+    assert coef[1] == 0.0                        # y(t-2) is not in a first-order map
+    # one lag: the fractional-delay term folds into the only input slot
+    c1 = process_mean(pm, ts, 1, delay)
+    assert c1[1] == pytest.approx(coef[2] + coef[3]) and c1[0] == coef[0]
+
+
+def test_fixed_linear_mean_and_odd_round_trip_bit_identically():
+    """A model fitted on a fixed (process-model) mean with odd symmetry saves both; the
+    loaded model simulates bit-identically and bad values are errors naming the key."""
+    from models.narx import process_mean
+    from models.process import Fopdt
+
+    pm = Fopdt(k=1.0, tp_s=0.1, td_s=0.0, bias=0.0)
+    rng = np.random.default_rng(5)
+    u = steps(300, rng)
+    y = nonlinear_system(u) + 0.01 * rng.normal(size=300)
+    coef = process_mean(pm, 0.04, 2, 0)
+    model = NarxModel(ExactGP(), lags=2, linear_mean=coef, odd_about=(0.0, 0.0)).fit(u, y, restarts=1)
+    np.testing.assert_array_equal(np.append(model.coef, model.coef0), coef)
+    d = yaml.safe_load(yaml.safe_dump(model.to_dict()))
+    assert d["odd_about"] == [0.0, 0.0]
+    loaded = NarxModel.from_dict(d, "m.yaml", "roll")
+    assert np.array_equal(model.simulate(u, y[:2]), loaded.simulate(u, y[:2]))
+    assert loaded.to_dict() == model.to_dict()
+    with pytest.raises(SchemaError, match="'roll.odd_about'"):
+        NarxModel.from_dict({**d, "odd_about": [0.0]}, "m.yaml", "roll")
+    with pytest.raises(ValueError, match="coefficients"):
+        NarxModel(ExactGP(), lags=2, linear_mean=coef[:-1]).fit(u, y, restarts=1)
+
+
+def test_training_set_mirrors_and_thins_in_pairs():
+    from models.narx import training_set
+
+    u = np.linspace(-1.0, 2.0, 60)
+    y = 0.5 * u + 0.3
+    parts = [regressors(u, y, 2)]
+    x, t, coef = training_set(parts, 2, 1, odd_about=(0.3, 0.0), n_max=20)
+    assert x.shape == (20, 4) and coef is None
+    centre = np.array([0.3, 0.3, 0.0, 0.0])
+    np.testing.assert_array_equal(x[10:], 2 * centre - x[:10])
+    np.testing.assert_array_equal(t[10:], 0.6 - t[:10])
+    assert np.allclose(x.mean(0), centre) and np.isclose(t.mean(), 0.3)
+    with pytest.raises(ValueError, match="odd_about"):
+        training_set(parts, 2, 1, odd_about=(0.3,))
