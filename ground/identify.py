@@ -325,7 +325,7 @@ def fit_gp(data: Sequence[tuple[np.ndarray, np.ndarray]], dt_s: float, lags: int
            decimate: int = 1, n_max: int = 1000, hyper_subset: int | None = 400,
            sparse_inducing: int | None = None, restarts: int = 2,
            rng: np.random.Generator | None = None, mean: str = "zero",
-           odd_about: Sequence[float] | None = None, pm: Fopdt | None = None) -> GpFit:
+           odd_about: Sequence[float] | None = None, pm: Fopdt | StaticGain | None = None) -> GpFit:
     """GP-NARX by maximum marginal likelihood (models.gp / models.narx).
 
     The NARX runs at dt_s * decimate. Why decimate: at 100 Hz successive attitude samples
@@ -339,10 +339,11 @@ def fit_gp(data: Sequence[tuple[np.ndarray, np.ndarray]], dt_s: float, lags: int
     sparse_inducing every row goes to a sparse GP with that many inducing points.
 
     mean (GP_MEANS): the GP's prior mean. "zero": the plain GP-NARX (the thesis's); "arx":
-    a linear mean by one-step least squares; "pm": the process model `pm` (fitted by free
-    run, so its gain and trim are right) as the mean, the GP on what it misses, so far from
-    the data and at rest the model is the process model rather than drifting to the GP's
-    constant prior. odd_about (models.narx) fits the map odd about that trim.
+    a linear mean by one-step least squares; "pm": the process model `pm` (FOPDT or static
+    gain, fitted by free run, so its gain and trim are right; models.narx.process_mean) as
+    the mean, the GP on what it misses, so far from the data and at rest the model is the
+    process model rather than drifting to the GP's constant prior. odd_about
+    (models.narx) fits the map odd about that trim.
     """
     from models.gp import ExactGP, SparseGP
     from models.narx import NarxModel
@@ -358,8 +359,8 @@ def fit_gp(data: Sequence[tuple[np.ndarray, np.ndarray]], dt_s: float, lags: int
     if mean == "pm":
         from models.narx import process_mean
 
-        if not isinstance(pm, Fopdt):
-            raise ValueError("GP fit: mean 'pm' needs a FOPDT process model")
+        if pm is None:
+            raise ValueError("GP fit: mean 'pm' needs the process model")
         linear_mean: bool | np.ndarray = process_mean(pm, ts, lags, delay)
     elif mean in ("zero", "arx"):
         linear_mean = mean == "arx"
@@ -424,12 +425,12 @@ class FitOptions:
         "yaw_rate": ((2, 2), (4, 2), (8, 2), (4, 1)), "thrust": ((1, 2), (2, 2), (4, 2))})
     gp_holdout: float = 0.25
     # The GP's prior means (fit_gp) tried with every candidate; select_gp keeps the best on
-    # held-out data ("pm" only where the process model is a FOPDT; "zero" otherwise).
-    # Measured with tools/ident_report.py (seed 0): "pm" alone gives the best GP free runs
-    # nearly everywhere (noise-free all-GP Table II ax 0.167 -> 0.033 m/s², noisy 0.306 ->
-    # 0.081); letting the hold-out choose between "zero" and "pm" (--gp-mean auto) picked
-    # "zero" where it then validated worse (noise-free all-GP ax 0.19); "arx" cost
-    # noise-free roll GP 90.7 -> 76.6 % fit.
+    # held-out data. Measured with tools/ident_report.py over seeds 0-3: "pm" (the process
+    # model, FOPDT or static gain, as the mean) with gp_odd takes the all-GP Table II from
+    # ax 0.20 / 0.19 m/s² (noise-free / noisy mean; max 0.31) to 0.050 / 0.081 (max 0.094)
+    # and the real PX4 GP yaw-rate RMSE from 0.31 to 0.096 rad/s; letting the hold-out
+    # choose between "zero" and "pm" (--gp-mean auto) picked "zero" where it then validated
+    # worse (seed 0 noise-free all-GP ax 0.19); "arx" cost noise-free roll GP 90.7 -> 76.6 %.
     gp_means: tuple[str, ...] = ("pm",)
     # Subsystems whose GP-NARX is fitted odd about the trim (u = 0, y = the process model's
     # zero-input output): see models.narx. Attitude and yaw-rate loops of a symmetric
@@ -496,7 +497,7 @@ def fit_hybrid(flights: Sequence[Uniform], opts: FitOptions | None = None,
             rng = np.random.default_rng([opts.seed, SUBSYSTEMS.index(sub)])
             odd = (pm.model.bias, 0.0) if sub in opts.gp_odd else None
             g, g_mean, scores = select_gp(data, dt, td, opts.gp_candidates.get(sub, ((1, opts.lags),)), opts, rng,
-                                  progress, odd, pm.model if isinstance(pm.model, Fopdt) else None)
+                                  progress, odd, pm.model)
             gp, gp_dt = g.model, g.dt_s
             row["gp"] = {"n_train": g.n_train, "rmse": g.rmse, "fit_pct": g.fit_pct, "delay": g.model.delay,
                          "sample_time_s": g.dt_s, "lags": g.model.lags, "mean": g_mean,

@@ -56,7 +56,13 @@ def process_mean(model: Any, ts_s: float, lags: int, delay: int) -> np.ndarray:
     """Linear-mean coefficients (regressor order, then the constant) that make the NARX
     mean the process model's exact one-step map at the NARX sample time ts_s:
     y(t) = a y(t-1) + b0 u(t-1-n) + b1 u(t-2-n) + c (models.process.Fopdt.discretise).
-    An input term outside the regressor's input lags (short L) goes to the nearest one."""
+    An input term outside the regressor's input lags (short L) goes to the nearest one.
+    A static gain y = k u + bias (no dynamics, models.process.StaticGain) becomes
+    y(t) = k u(t-1-delay) + bias: the latest command the regressor holds."""
+    if not hasattr(model, "discretise"):
+        coef = np.zeros(2 * lags + 1)
+        coef[lags], coef[-1] = model.k, model.bias
+        return coef
     dd = model.discretise(ts_s)
     coef = np.zeros(2 * lags + 1)
     coef[0] = dd.a

@@ -33,8 +33,8 @@ def fitted(request):
 
 
 def test_gp_means_and_symmetry_per_subsystem(fitted):
-    """Defaults: every FOPDT subsystem's GP sits on its process model and is odd about the
-    trim (u = 0, y = the process model's bias); thrust (static gain) is a plain GP-NARX."""
+    """Defaults: every subsystem's GP sits on its process model; roll, pitch and yaw rate
+    are odd about the trim (u = 0, y = the process model's bias), thrust (0..1 -> N) is not."""
     _, vehicle, summary, _ = fitted
     for sub in ("roll", "pitch", "yaw_rate"):
         narx = vehicle.config.subsystem(sub).gp
@@ -42,8 +42,10 @@ def test_gp_means_and_symmetry_per_subsystem(fitted):
         assert narx.odd_about == [vehicle.config.subsystem(sub).pm.bias, 0.0]
         assert narx.coef is not None
     thrust = vehicle.config.thrust.gp
-    assert summary.rows["thrust"]["gp"]["mean"] == "zero"
-    assert thrust.odd_about is None and thrust.coef is None
+    assert summary.rows["thrust"]["gp"]["mean"] == "pm"
+    assert thrust.odd_about is None
+    # the static gain T = k u + bias as the mean: k on the latest command, the bias constant
+    assert thrust.coef[thrust.lags] == vehicle.config.thrust.pm.k and thrust.coef0 == vehicle.config.thrust.pm.bias
 
 
 def test_recovered_process_models_are_physical(fitted):

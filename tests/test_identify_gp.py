@@ -43,8 +43,8 @@ def test_process_mean_with_odd_symmetry_holds_the_trim_at_rest(data):
     assert _rest_drift(odd) < 1e-9
     assert _rest_drift(plain) > 1e-5
     assert odd.rmse < 0.01 and odd.model.odd_about == [PM.bias, 0.0]
-    with pytest.raises(ValueError, match="mean"):
-        fit_gp(data, mean="pm", **kw)                 # no process model given
+    with pytest.raises(ValueError, match="needs the process model"):
+        fit_gp(data, mean="pm", **kw)
     with pytest.raises(ValueError, match="mean must be"):
         fit_gp(data, mean="cubic", **kw)
 

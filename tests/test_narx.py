@@ -225,6 +225,10 @@ def test_process_mean_is_the_exact_one_step_fopdt():
     # one lag: the fractional-delay term folds into the only input slot
     c1 = process_mean(pm, ts, 1, delay)
     assert c1[1] == pytest.approx(coef[2] + coef[3]) and c1[0] == coef[0]
+    # a static gain: the latest held command, no output feedback
+    from models.process import StaticGain
+
+    np.testing.assert_array_equal(process_mean(StaticGain(19.5, 1.1), ts, 2, 0), [0.0, 0.0, 19.5, 0.0, 1.1])
 
 
 def test_fixed_linear_mean_and_odd_round_trip_bit_identically():
