@@ -19,6 +19,7 @@ from scipy.optimize import least_squares
 from ground.flightlog import FlightLog, MissingSignals
 from models import frames
 from models.arx import Arx
+from models.experiment import FlightRecord
 from models.process import Fopdt, StaticGain
 
 SUBSYSTEMS = ("roll", "pitch", "yaw_rate", "thrust")
@@ -80,13 +81,16 @@ def _is_uniform(t: np.ndarray) -> bool:
     return bool(np.all(np.abs(d - d.mean()) <= 1e-6 * max(d.mean(), 1e-12)))
 
 
-def uniform_from_log(log: FlightLog, rate_hz: float | None = None) -> Uniform:
-    """Put a FlightLog on one uniform grid.
+def uniform_from_log(log: FlightLog | FlightRecord, rate_hz: float | None = None) -> Uniform:
+    """Put a FlightLog (or a synthetic flight's models.experiment.FlightRecord) on one
+    uniform grid.
 
     A log already on one uniform time base (synthetic flights, aligned NPZ) is taken as is.
     Otherwise it is resampled at rate_hz: commands held from their previous sample (what the
     autopilot saw), responses linearly interpolated.
     """
+    if isinstance(log, FlightRecord):
+        log = FlightLog.from_columns(*log)
     if not log.series:
         raise MissingSignals(f"{log.meta.get('source', 'log')}: no signals")
     ts = [s.t_s for s in log.series.values()]

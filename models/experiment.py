@@ -11,15 +11,20 @@ Samples are taken at `rate_hz` (100 Hz, motion-capture rate): row k holds the st
 and the command held over [t_k, t_k+1) (zero-order hold, causal). The physics runs at
 `physics_substeps` x that rate. Optional noise at motion-capture levels is added to the
 recorded responses only, after the flight, from an injected Generator.
+
+A flight comes back as a `FlightRecord`: arrays on its uniform grid, named and in the units
+of ground.flightlog.SIGNALS. This module is part of the model layer and does not build
+ground-side logs itself; `FlightLog.from_columns(*record)` makes one (NPZ, tools), and
+ground.identify.uniform_from_log takes a record as it is.
 """
 
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
-from ground.flightlog import FlightLog
 from models import signals
 from models.physics_vehicle import PhysicsVehicle
 from models.position import PositionController, PositionTarget
@@ -62,6 +67,16 @@ NOISE_GROUP = {
     "fx_frd_m_s2": "acc_m_s2", "fy_frd_m_s2": "acc_m_s2", "fz_frd_m_s2": "acc_m_s2",
     "thrust_n": "thrust_n",
 }
+
+
+class FlightRecord(NamedTuple):
+    """One flight on its uniform time grid: t_s (n,), columns {signal name: (n,)}, meta
+    (source, rate_hz, subsystems, mass_kg, noise, ...). The fields are those of
+    ground.flightlog.FlightLog.from_columns(t_s, columns, meta)."""
+
+    t_s: np.ndarray
+    columns: dict[str, np.ndarray]
+    meta: dict
 
 
 @dataclass(frozen=True)
@@ -120,8 +135,8 @@ def validation_experiment(duration_s: float = 60.0, rate_hz: float = 100.0,
 
 
 def fly(exp: Experiment, vehicle: PhysicsVehicle | None = None, noise: NoiseSpec | None = None,
-        rng: np.random.Generator | None = None, physics_substeps: int = 4) -> FlightLog:
-    """Fly the experiment from hover at `hold_ned_m`; returns a FlightLog at exp.rate_hz."""
+        rng: np.random.Generator | None = None, physics_substeps: int = 4) -> FlightRecord:
+    """Fly the experiment from hover at `hold_ned_m`; returns its record at exp.rate_hz."""
     vehicle = vehicle or PhysicsVehicle()
     pc = PositionController()
     dt = 1.0 / exp.rate_hz
@@ -154,7 +169,7 @@ def fly(exp: Experiment, vehicle: PhysicsVehicle | None = None, noise: NoiseSpec
             "subsystems": list(exp.subsystems), "mass_kg": p.mass_kg, "hover_thrust_norm": hover,
             "thrust_max_n": p.thrust_max_n, "noise": asdict(noise or NoiseSpec()),
             "frames": "world NED, body FRD", **exp.meta}
-    return FlightLog.from_columns(t, cols, meta)
+    return FlightRecord(t, cols, meta)
 
 
 def add_noise(cols: dict[str, np.ndarray], noise: NoiseSpec, rng: np.random.Generator) -> None:
@@ -180,7 +195,7 @@ def record_sample(cols: dict[str, np.ndarray], k: int, cmd: PilotCommand, s: Veh
 
 
 def standard_flights(duration_s: float = 60.0, rate_hz: float = 100.0, noise: NoiseSpec | None = None,
-                     seed: int = 0, vehicle_factory=PhysicsVehicle) -> dict[str, FlightLog]:
+                     seed: int = 0, vehicle_factory=PhysicsVehicle) -> dict[str, FlightRecord]:
     """Four identification flights (one per subsystem) and one validation flight."""
     rng = np.random.default_rng(seed)
     out = {}

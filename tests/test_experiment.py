@@ -7,7 +7,7 @@ import pytest
 
 from ground.flightlog import FlightLog
 from models import signals
-from models.experiment import (NoiseSpec, fly, identification_experiment, validation_experiment)
+from models.experiment import (FlightRecord, NoiseSpec, fly, identification_experiment, validation_experiment)
 
 
 def test_signals_shapes_and_bounds():
@@ -30,7 +30,7 @@ def test_signals_shapes_and_bounds():
 
 def test_roll_flight_stays_airborne_and_follows_reference():
     exp = identification_experiment("roll", duration_s=15.0, rng=np.random.default_rng(2))
-    log = fly(exp)
+    log = FlightLog.from_columns(*fly(exp))
     z = log.series["z_ned_m"].v
     assert np.all(z < -4.0)
     roll, ref = log.series["roll_rad"].v, log.series["roll_ref_rad"].v
@@ -47,8 +47,8 @@ def test_roll_flight_stays_airborne_and_follows_reference():
 
 def test_noise_is_added_to_responses_only(tmp_path):
     exp = validation_experiment(duration_s=5.0, rng=np.random.default_rng(3))
-    clean = fly(exp)
-    noisy = fly(exp, noise=NoiseSpec.mocap(), rng=np.random.default_rng(4))
+    clean = FlightLog.from_columns(*fly(exp))
+    noisy = FlightLog.from_columns(*fly(exp, noise=NoiseSpec.mocap(), rng=np.random.default_rng(4)))
     d = noisy.series["roll_rad"].v - clean.series["roll_rad"].v
     assert np.std(d) == pytest.approx(0.003, rel=0.15)
     assert np.array_equal(noisy.series["roll_ref_rad"].v, clean.series["roll_ref_rad"].v)
@@ -60,8 +60,25 @@ def test_noise_is_added_to_responses_only(tmp_path):
 
 
 def test_thrust_flight_records_truth_thrust():
-    log = fly(identification_experiment("thrust", duration_s=8.0, rng=np.random.default_rng(5)))
+    log = FlightLog.from_columns(*fly(identification_experiment("thrust", duration_s=8.0, rng=np.random.default_rng(5))))
     thr, cmd = log.series["thrust_n"].v, log.series["thrust_ref_norm"].v
     # thrust = thrust_norm x thrust_max after a short motor lag: the mean ratio holds
     assert np.mean(thr) == pytest.approx(np.mean(cmd) * log.meta["thrust_max_n"], rel=0.01)
     assert np.mean(thr) == pytest.approx(log.meta["mass_kg"] * 9.80665, rel=0.02)
+
+
+def test_model_layer_flight_is_plain_arrays():
+    """models/ does not depend on ground/: a flight is a FlightRecord of arrays, which the
+    ground side takes as it is (uniform_from_log) or turns into a FlightLog."""
+    import subprocess
+    import sys
+
+    from ground.identify import uniform_from_log
+
+    rec = fly(identification_experiment("pitch", duration_s=3.0, rng=np.random.default_rng(6)))
+    assert isinstance(rec, FlightRecord) and rec.meta["subsystems"] == ["pitch"]
+    assert all(v.shape == rec.t_s.shape for v in rec.columns.values())
+    u = uniform_from_log(rec)
+    assert np.array_equal(u.t_s, rec.t_s) and np.array_equal(u.cols["pitch_rad"], rec.columns["pitch_rad"])
+    code = "import sys, models.experiment; sys.exit(any(m.startswith('ground') for m in sys.modules))"
+    assert subprocess.run([sys.executable, "-c", code], timeout=60).returncode == 0

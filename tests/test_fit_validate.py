@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from ground.cli import main
+from ground.flightlog import FlightLog
 from ground.identify import FitOptions, fit_hybrid, uniform_from_log
 from ground.validate import THESIS, validate
 from models.experiment import SUBSYSTEMS, NoiseSpec, fly, identification_experiment, validation_experiment
@@ -84,10 +85,10 @@ def test_cli_fit_then_validate(tmp_path, capsys):
     paths = []
     for i, f in enumerate(ident):
         p = tmp_path / f"ident_{i}.npz"
-        f.save_npz(p)
+        FlightLog.from_columns(*f).save_npz(p)
         paths.append(str(p))
     vpath = tmp_path / "val.npz"
-    val.save_npz(vpath)
+    FlightLog.from_columns(*val).save_npz(vpath)
     model = tmp_path / "m.yaml"
     rc = main(["fit", *paths, "--out", str(model), "--roll", "pm", "--pitch", "pm", "--yaw-rate", "pm",
                "--thrust", "pm", "--json"])

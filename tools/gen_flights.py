@@ -16,6 +16,7 @@ import json
 import sys
 from pathlib import Path
 
+from ground.flightlog import FlightLog
 from models.experiment import NoiseSpec, standard_flights
 from models.physics_vehicle import PhysicsVehicle
 from models.loader import load_model
@@ -45,8 +46,9 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     flights = standard_flights(args.duration_s, args.rate_hz, noise, args.seed, factory)
     rows = {}
-    for name, log in flights.items():
+    for name, rec in flights.items():
         path = out / f"{name}.npz"
+        log = FlightLog.from_columns(*rec)
         log.save_npz(path)
         n = len(next(iter(log.series.values())).t_s)
         rows[name] = {"path": str(path), "samples": n}
