@@ -2,6 +2,7 @@
 
     python tools/ident_report.py [--duration-s 60] [--skip-real] [--seed 0]
                                  [--gp-mean auto|zero|arx|pm] [--gp-odd roll,pitch,yaw_rate|none]
+                                 [--gp-restarts 2]
 
 1. Synthetic (physics vehicle, 100 Hz): four identification flights + one validation
    flight, noise-free and with motion-capture-level noise; fit PM + GP-NARX + ARX for every
@@ -93,9 +94,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--gp-mean", choices=("auto", *GP_MEANS), default="pm",
                    help="GP-NARX prior mean (as mavquad fit --gp-mean)")
     p.add_argument("--gp-odd", default=",".join(FitOptions.gp_odd), help="as mavquad fit --gp-odd")
+    p.add_argument("--gp-restarts", type=int, default=FitOptions.gp_restarts, help="as mavquad fit --gp-restarts")
     args = p.parse_args(argv)
     gp = {"gp_means": ("zero", "pm") if args.gp_mean == "auto" else (args.gp_mean,),
-          "gp_odd": () if args.gp_odd == "none" else tuple(args.gp_odd.split(","))}
+          "gp_odd": () if args.gp_odd == "none" else tuple(args.gp_odd.split(",")), "gp_restarts": args.gp_restarts}
     res: dict = {"options": gp}
     print("== synthetic, noise-free ==")
     res["synthetic_noise_free"] = synthetic(None, args.duration_s, args.seed, gp)
