@@ -49,6 +49,27 @@ def test_gp_means_and_symmetry_per_subsystem(fitted):
     assert thrust.coef[thrust.lags] == vehicle.config.thrust.pm.k and thrust.coef0 == vehicle.config.thrust.pm.bias
 
 
+def test_all_gp_vehicle_round_trips_bit_identically(fitted, tmp_path):
+    """The fitted model with odd, process-model-mean GPs for every subsystem: saved and
+    loaded, the all-GP vehicle flies bit-identically."""
+    from models.loader import load_model
+    from models.schema import dump_document
+    from models.vehicle import PilotCommand, VehicleState
+
+    _, vehicle, _, _ = fitted
+    v = vehicle.with_use({s: "gp" for s in SUBSYSTEMS})
+    path = tmp_path / "m.yaml"
+    dump_document(v.to_dict(), path)
+    w = load_model(path)
+    assert w.to_dict() == v.to_dict() and w.config.yaw_rate.gp.odd_about == v.config.yaw_rate.gp.odd_about
+    air = VehicleState(pos_ned_m=(0.0, 0.0, -10.0), on_ground=False)
+    v.reset(air)
+    w.reset(air)
+    for r in np.random.default_rng(3).uniform(-0.2, 0.2, 300):
+        cmd = PilotCommand(float(r), float(-r), float(3 * r), 0.45)
+        assert v.step(cmd, 0.0025) == w.step(cmd, 0.0025)
+
+
 def test_recovered_process_models_are_physical(fitted):
     _, vehicle, summary, _ = fitted
     roll = vehicle.config.roll.pm
