@@ -72,7 +72,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="use a sparse GP with M inducing points on every row instead")
     p.add_argument("--gp-restarts", type=int, default=2, help="marginal-likelihood optimiser restarts")
     p.add_argument("--gp-mean", choices=("auto", *GP_MEANS), default="pm",
-                   help="GP-NARX prior mean: pm (default: the fitted process model, the GP on its residual), "
+                   help="GP-NARX prior mean: pm (the fitted process model, the GP on its residual), "
                         "zero (plain GP-NARX, the thesis's), arx "
                         "(one-step least squares), or auto (zero or pm, whichever free-runs better on held-out data)")
     p.add_argument("--gp-linear-mean", action="store_true", help="same as --gp-mean arx")
