@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from ground.cli import main
+from ground.flightlog import FlightLog
 from ground.identify import FitOptions, fit_hybrid, uniform_from_log
 from ground.validate import THESIS, validate
 from models.experiment import SUBSYSTEMS, NoiseSpec, fly, identification_experiment, validation_experiment
@@ -32,6 +33,43 @@ def fitted(request):
     return request.param, vehicle, summary, validate(vehicle, uniform_from_log(val))
 
 
+def test_gp_means_and_symmetry_per_subsystem(fitted):
+    """Defaults: every subsystem's GP sits on its process model; roll, pitch and yaw rate
+    are odd about the trim (u = 0, y = the process model's bias), thrust (0..1 -> N) is not."""
+    _, vehicle, summary, _ = fitted
+    for sub in ("roll", "pitch", "yaw_rate"):
+        narx = vehicle.config.subsystem(sub).gp
+        assert summary.rows[sub]["gp"]["mean"] == "pm"
+        assert narx.odd_about == [vehicle.config.subsystem(sub).pm.bias, 0.0]
+        assert narx.coef is not None
+    thrust = vehicle.config.thrust.gp
+    assert summary.rows["thrust"]["gp"]["mean"] == "pm"
+    assert thrust.odd_about is None
+    # the static gain T = k u + bias as the mean: k on the latest command, the bias constant
+    assert thrust.coef[thrust.lags] == vehicle.config.thrust.pm.k and thrust.coef0 == vehicle.config.thrust.pm.bias
+
+
+def test_all_gp_vehicle_round_trips_bit_identically(fitted, tmp_path):
+    """The fitted model with odd, process-model-mean GPs for every subsystem: saved and
+    loaded, the all-GP vehicle flies bit-identically."""
+    from models.loader import load_model
+    from models.schema import dump_document
+    from models.vehicle import PilotCommand, VehicleState
+
+    _, vehicle, _, _ = fitted
+    v = vehicle.with_use({s: "gp" for s in SUBSYSTEMS})
+    path = tmp_path / "m.yaml"
+    dump_document(v.to_dict(), path)
+    w = load_model(path)
+    assert w.to_dict() == v.to_dict() and w.config.yaw_rate.gp.odd_about == v.config.yaw_rate.gp.odd_about
+    air = VehicleState(pos_ned_m=(0.0, 0.0, -10.0), on_ground=False)
+    v.reset(air)
+    w.reset(air)
+    for r in np.random.default_rng(3).uniform(-0.2, 0.2, 300):
+        cmd = PilotCommand(float(r), float(-r), float(3 * r), 0.45)
+        assert v.step(cmd, 0.0025) == w.step(cmd, 0.0025)
+
+
 def test_recovered_process_models_are_physical(fitted):
     _, vehicle, summary, _ = fitted
     roll = vehicle.config.roll.pm
@@ -51,6 +89,9 @@ def test_validation_beats_the_thesis_tables(fitted):
     assert rep.table1["thrust"]["gp"]["rmse"] <= t1["gp"]["thrust"]
     for axis in ("ax", "ay", "az"):
         assert rep.table2["hybrid"][axis] <= 0.18, (name, axis)
+        # every subsystem a GP-NARX, yaw integrated from the GP's yaw rate: a free-run yaw-rate
+        # offset would rotate the horizontal accelerations (odd GP on the process model: none)
+        assert rep.table2["gp"][axis] <= 0.18, (name, axis)
     # noise-free must do far better than a real vehicle
     if name == "noise-free":
         assert rep.table1["roll"]["pm"]["rmse"] < 0.3 * t1["pm"]["roll"]
@@ -65,10 +106,10 @@ def test_cli_fit_then_validate(tmp_path, capsys):
     paths = []
     for i, f in enumerate(ident):
         p = tmp_path / f"ident_{i}.npz"
-        f.save_npz(p)
+        FlightLog.from_columns(*f).save_npz(p)
         paths.append(str(p))
     vpath = tmp_path / "val.npz"
-    val.save_npz(vpath)
+    FlightLog.from_columns(*val).save_npz(vpath)
     model = tmp_path / "m.yaml"
     rc = main(["fit", *paths, "--out", str(model), "--roll", "pm", "--pitch", "pm", "--yaw-rate", "pm",
                "--thrust", "pm", "--json"])
