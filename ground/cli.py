@@ -7,12 +7,19 @@ a missing optional dependency only affects the command that needs it.
 
 from __future__ import annotations
 
-import argparse
-import importlib
-import importlib.util
-import sys
+import os
 
-from models.schema import SchemaError
+# Before numpy loads: the GP fits are small dense linear algebra, where BLAS threads only
+# add contention (a `mavquad fit` ran 13x slower on a busy 2-core machine); `make` sets the same.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import importlib  # noqa: E402
+import importlib.util  # noqa: E402
+import sys  # noqa: E402
+
+from models.schema import SchemaError  # noqa: E402
 
 # name -> (module, one-line help). Order is the order shown in --help.
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
