@@ -133,7 +133,8 @@ def jitter(model_path: Path, seconds: float, flood_rate: float, rt_priority: int
         if rt_priority:
             set_realtime_priority(0)
     fl.join(10)
-    j = np.array(emu.jitter_s[int(RATE_HZ):]) * 1e3  # skip the first second (start-up)
+    skip = min(int(RATE_HZ), len(emu.jitter_s) // 2)  # the first second is start-up (half of a shorter run)
+    j = np.array(emu.jitter_s[skip:]) * 1e3
     rx = emu.link.stats.rx_datagrams
     emu.close()
     peer.close()
