@@ -29,6 +29,11 @@ What the test changes, all visible here:
   pymavlink connects with the equivalent string and must receive the vehicle's HEARTBEAT.
 - Not run: `make test` (this is it; `make -n test` must show pytest from the venv) and
   `pip install` of the bench extra (offline; the extra must list scikit-learn).
+
+Adding a README command = one Rule line: its pattern as written, how to run it (an
+emulator: "serve"; a one-shot command: "run"), any small-input `subs`, a `check` of its
+result, and `extra={"before": fn}` for an input file the reader would have (e.g. a signing
+key for `mavquad sitl --signing-key key.txt`).
 """
 
 from __future__ import annotations
@@ -216,7 +221,6 @@ class Session:
         self.ports: dict[int, int] = {}
         self.background: list[Proc] = []  # emulators of the current section
         self.recorder: tuple[Proc, Path, Callable | None] | None = None
-        self.helper = False  # the current section's emulator was started by the test
         self.n = 0
         # BLAS threads as `make` sets them (the tools/ scripts do not go through ground/cli.py)
         self.env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1", MPLBACKEND="Agg")
@@ -290,8 +294,7 @@ class Session:
         if not any(p.alive() for p in self.background):
             proc = self.start("mavquad sitl --speedup 5")
             self.background.append(proc)
-            heartbeat(f"udpin:127.0.0.1:{self.port(self.default_targets[0])}")
-            self.helper = True
+            heartbeat(f"udpin:127.0.0.1:{self.port(self.default_targets[0])}", proc=proc)
 
     def stop_recorder(self) -> None:
         if self.recorder is not None:
@@ -314,7 +317,6 @@ class Session:
                 continue
             rc = p.interrupt()
             assert rc == 0, f"{shlex.join(p.argv)} exited {rc} on SIGINT:\n{p.tail()}"
-        self.helper = False
 
 
 # ---------------------------------------------------------------- what each command does
@@ -322,7 +324,7 @@ class Session:
 @dataclass(frozen=True)
 class Rule:
     pattern: str  # regex, matched (fullmatch) against the command as written in the README
-    how: str  # run | serve | record | shell | file | client | row | python | dry | not-run | help
+    how: str  # see _run_rule: run serve record shell file python client pyexpr qgc row dry help bench_gp
     subs: tuple[tuple[str, str], ...] = ()  # (as written, as run): small inputs
     check: Callable | None = None  # (session, result) -> None: did it do its job?
     vehicle: bool = False  # needs a running emulator (the test starts one if the section has none)
@@ -670,12 +672,17 @@ def _make_is_built() -> bool:
 def test_readme_section(section, session):
     cmds = [c for c in COMMANDS if c.section == section]
     cmds.sort(key=lambda c: c.kind != "yaml")  # files the section says to save: saved before its commands run
+    skipped = []
     try:
-        for i, c in enumerate(cmds):
+        for c in cmds:
             (rule,) = rules_for(c)
-            run_one(session, c, rule)
+            why = run_one(session, c, rule)
+            if why:
+                skipped.append(f"{c.text!r}: {why}")
     finally:
         session.end_section()
+    if skipped:
+        pytest.skip("not run: " + "; ".join(skipped))
 
 
 def _apply(text: str, subs) -> str:
@@ -685,11 +692,12 @@ def _apply(text: str, subs) -> str:
     return text
 
 
-def run_one(s: Session, c: Command, rule: Rule) -> None:
+def run_one(s: Session, c: Command, rule: Rule) -> str | None:
+    """Run one README command by its rule; a reason when it cannot run here."""
     if "needs" in rule.extra and not rule.extra["needs"].exists():
-        pytest.skip(f"{rule.extra['needs']} absent (reference data)")
+        return f"{rule.extra['needs']} absent (reference data)"
     if c.text.startswith("make") and not _make_is_built():
-        pytest.skip("the repo's .venv is not built by make (run `make test`)")
+        return "the repo's .venv is not built by make (run `make test`)"
     if rule.vehicle:
         s.ensure_vehicle()
     if "before" in rule.extra:
@@ -703,6 +711,7 @@ def run_one(s: Session, c: Command, rule: Rule) -> None:
         _run_rule(s, c, rule, text, how)
     finally:
         print(f"[readme] {time.monotonic() - t0:5.1f} s  {text[:100]!r}", file=sys.stderr)
+    return None
 
 
 def _run_rule(s: Session, c: Command, rule: Rule, text: str, how: str) -> None:
