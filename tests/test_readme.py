@@ -1,10 +1,11 @@
 """Every command in README.md, run as a new user would run it (issue 7: "the README cannot rot").
 
 The README is *parsed*: every ```sh block (one command a line, `\\` continues), every ```python
-block (one script), every named ```yaml block (a file the text says to save) and every inline
-command of the connect table. Each must match exactly one rule of RULES below, or
-`test_every_readme_command_has_exactly_one_rule` fails: a command added to the README without
-a rule is caught. Adding one is one line in RULES.
+block (one script), every named ```yaml block (a file the text says to save), every inline
+command of the connect table, and the inline `commands` of the running text (run when cheap;
+otherwise the program must run and every --flag shown must be one of its options). Each must
+match exactly one rule of RULES below, or `test_every_readme_command_has_exactly_one_rule`
+fails: a command added to the README without a rule is caught. Adding one is one line in RULES.
 
 Sections run in README order in one working directory (a temp dir holding symlinks to the
 repo's models/, tools/, ground/ and sitl/), as a reader following the README would: the
@@ -117,6 +118,27 @@ def parse_readme(text: str) -> list[Command]:
         prose.append(line)
         i += 1
     return cmds
+
+
+PROSE_COMMAND = re.compile(r"make \S|mavquad\b|\.venv/bin/|python \S|\. \.venv|--connect \S|tools/\S+\.py ")
+
+
+def parse_prose(text: str) -> list[Command]:
+    """Inline `commands` in the running text (outside code blocks and the connect table)."""
+    out, h2, h3 = [], "", ""
+    text = re.sub(r"^```.*?^```", "", text, flags=re.S | re.M)
+    for para in re.split(r"\n\s*\n", text):
+        first = para.lstrip().splitlines()[0] if para.strip() else ""
+        if first.startswith("## "):
+            h2, h3 = first[3:].strip(), ""
+        elif first.startswith("### "):
+            h3 = first[4:].strip()
+        if first.startswith("|"):
+            continue
+        for code in re.findall(r"`([^`]+)`", " ".join(para.split())):
+            if PROSE_COMMAND.match(code):
+                out.append(Command(f"{h2} / {h3}" if h3 else h2, "prose", code))
+    return out
 
 
 def _sh_commands(body: list[str]) -> list[str]:
@@ -252,8 +274,10 @@ class Session:
                 words += ["--connect", f"udpout:127.0.0.1:{self.port(self.default_bind)}"]
         elif exe == "make":
             cwd = REPO
-            if words[1:] == ["run"]:
-                words.append("ARGS=" + shlex.join(self.default_port_flags(words)))
+            if words[1] == "run":
+                args = [w for w in words[2:] if w.startswith("ARGS=")]
+                given = shlex.split(args[0][5:]) if args else []
+                words = words[:2] + ["ARGS=" + shlex.join(given + self.default_port_flags(given))]
         out = []
         for w in words:  # the shell would expand globs
             out += (sorted(glob.glob(w, root_dir=self.work)) or [w]) if "*" in w else [w]
@@ -505,6 +529,26 @@ def check_help(s: Session, r) -> None:
     assert r.stdout.startswith("usage:"), r.stdout[:200]
 
 
+def check_synopsis(s: Session, program: str | None, code: str) -> None:
+    """A command quoted in the text, with placeholders: its program runs (`--help`), and every
+    --flag it shows is one of that program's options."""
+    words = shlex.split((program + " " if program else "") + code.replace("[", " ").replace("]", " "))
+    if words[0] == "make":
+        s.run(f"make -n {words[1]}")
+        return
+    if words[0] == "mavquad":
+        sub = [words[1]] if len(words) > 1 and not words[1].startswith("-") and words[1].islower() else []
+        r = s.run(shlex.join(["mavquad", *sub, "--help"]))
+    elif words[:3] == ["python", "-m", "sitl"]:
+        r = s.run("python -m sitl --help")
+    else:
+        script = next(w for w in words if w.endswith(".py"))
+        r = s.run(f"python {script} --help")
+    flags = re.findall(r"(?<![\w-])(--[a-z][\w-]*)", code)
+    missing = [f for f in flags if not re.search(rf"(?<![\w-]){re.escape(f)}(?![\w-])", r.stdout)]
+    assert not missing, (code, missing)
+
+
 def write_markers(s: Session) -> None:
     """markers.csv for the mocap example (the README's user has their own): 2 s of the
     example layout on a slowly turning, climbing quad, Vicon-style mm columns, one occlusion."""
@@ -602,16 +646,25 @@ RULES: list[Rule] = [
     Rule(r"\.venv/bin/python tools/bench_smoother\.py", "run", subs=(("bench_smoother.py", "bench_smoother.py "
                                                                       "--seeds 1"),), check=check_bench_json),
     Rule(r"\.venv/bin/python tools/bench_discrepancy\.py", "help"),
+    # inline commands in the running text: run when cheap, else their flags must be the program's
+    Rule(r"make demo", "run", kinds=("prose",), check=lambda s, r: "landed" in r.stdout or pytest.fail(r.stdout)),
+    Rule(r'make run ARGS="--personality px4"', "serve", kinds=("prose",)),
+    Rule(r"(\.venv/bin/)?mavquad( sitl| fit)? --help", "run", kinds=("prose",), check=check_help),
+    Rule(r"\. \.venv/bin/activate|\.venv/bin/", "exists", kinds=("prose",)),
+    Rule(r"\.venv/bin/pip install pyserial", "exists", kinds=("prose",)),  # not run: offline
+    Rule(r"--connect /dev/ttyACM0 --baud 921600", "synopsis", kinds=("prose",), extra={"program": "mavquad record"}),
+    Rule(r"(?!.*--help$)(?!make run ARGS)(mavquad|python -m sitl|python tools/\S+\.py|tools/\S+\.py|make run)\b.*",
+         "synopsis", kinds=("prose",)),
 ]
 
 
 def rules_for(cmd: Command) -> list[Rule]:
-    return [r for r in RULES if cmd.kind in r.kinds and re.fullmatch(r.pattern, cmd.text.rstrip("\n") if cmd.kind in
-                                                                         ("sh", "inline", "row") else cmd.text)]
+    text = cmd.text if cmd.kind in ("python", "yaml") else cmd.text.rstrip("\n")
+    return [r for r in RULES if cmd.kind in r.kinds and re.fullmatch(r.pattern, text)]
 
 
-COMMANDS = parse_readme(README.read_text())
-SECTIONS = list(dict.fromkeys(c.section for c in COMMANDS))
+COMMANDS = parse_readme(README.read_text()) + parse_prose(README.read_text())
+SECTIONS = list(dict.fromkeys(c.section for c in COMMANDS if c.kind != "prose"))
 
 
 def test_every_readme_command_has_exactly_one_rule():
@@ -670,11 +723,27 @@ def _make_is_built() -> bool:
 @pytest.mark.parametrize("section", SECTIONS, ids=[re.sub(r"\W+", "_", x.split(" / ")[-1]).strip("_")[:40]
                                                    for x in SECTIONS])
 def test_readme_section(section, session):
-    cmds = [c for c in COMMANDS if c.section == section]
+    cmds = [c for c in COMMANDS if c.section == section and c.kind != "prose"]
     cmds.sort(key=lambda c: c.kind != "yaml")  # files the section says to save: saved before its commands run
     skipped = []
     try:
         for c in cmds:
+            (rule,) = rules_for(c)
+            why = run_one(session, c, rule)
+            if why:
+                skipped.append(f"{c.text!r}: {why}")
+    finally:
+        session.end_section()
+    if skipped:
+        pytest.skip("not run: " + "; ".join(skipped))
+
+
+@pytest.mark.timeout(120)
+def test_readme_inline_commands(session):
+    """The commands quoted in the running text (after the sections, in the same directory)."""
+    skipped = []
+    try:
+        for c in [c for c in COMMANDS if c.kind == "prose"]:
             (rule,) = rules_for(c)
             why = run_one(session, c, rule)
             if why:
@@ -704,7 +773,7 @@ def run_one(s: Session, c: Command, rule: Rule) -> str | None:
         rule.extra["before"](s)
     text = _apply(c.text, rule.subs)
     how = rule.how
-    if re.match(r"(\.venv/bin/)?mavquad sitl ", text) or text == "make run":
+    if re.match(r"(\.venv/bin/)?mavquad sitl |make run\b", text):
         s.stop_emulators()  # one emulator at a time on the documented ports, as in one terminal
     t0 = time.monotonic()
     try:
@@ -736,6 +805,11 @@ def _run_rule(s: Session, c: Command, rule: Rule, text: str, how: str) -> None:
     elif how == "help":
         r = s.run(text + " --help")
         check_help(s, r)
+    elif how == "exists":  # a path in the venv, or a program of it (not run: offline)
+        name = re.match(r"(?:\. )?\.venv/bin/(\S*)", text).group(1)
+        assert (BIN / name).exists(), text
+    elif how == "synopsis":
+        check_synopsis(s, rule.extra.get("program"), text)
     elif how == "bench_gp":
         pip, bench = text.split(" && ")
         check_bench_extra(s, None)  # pip install of the extra: not run (offline)
