@@ -725,25 +725,19 @@ def _make_is_built() -> bool:
 def test_readme_section(section, session):
     cmds = [c for c in COMMANDS if c.section == section and c.kind != "prose"]
     cmds.sort(key=lambda c: c.kind != "yaml")  # files the section says to save: saved before its commands run
-    skipped = []
-    try:
-        for c in cmds:
-            (rule,) = rules_for(c)
-            why = run_one(session, c, rule)
-            if why:
-                skipped.append(f"{c.text!r}: {why}")
-    finally:
-        session.end_section()
-    if skipped:
-        pytest.skip("not run: " + "; ".join(skipped))
+    run_all(session, cmds)
 
 
 @pytest.mark.timeout(120)
 def test_readme_inline_commands(session):
     """The commands quoted in the running text (after the sections, in the same directory)."""
+    run_all(session, [c for c in COMMANDS if c.kind == "prose"])
+
+
+def run_all(session: Session, cmds: list[Command]) -> None:
     skipped = []
     try:
-        for c in [c for c in COMMANDS if c.kind == "prose"]:
+        for c in cmds:
             (rule,) = rules_for(c)
             why = run_one(session, c, rule)
             if why:
