@@ -248,6 +248,9 @@ class Session:
         self.env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1", MPLBACKEND="Agg")
         for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
             self.env.setdefault(k, "1")
+        # not the `make test ARGS=...` this may run under: it would leak into `make demo`
+        for k in ("MAKEFLAGS", "MFLAGS", "MAKELEVEL", "MAKEOVERRIDES", "ARGS"):
+            self.env.pop(k, None)
 
     def port(self, documented: int) -> int:
         if documented not in self.ports:
@@ -601,7 +604,8 @@ RULES: list[Rule] = [
     Rule(r"\.venv/bin/python tools/mission_identification\.py --seconds 20 --seed \d", "run", subs=MISSION_SECONDS,
          check=check_ident_flight),
     Rule(r"\.venv/bin/mavquad inspect ident\.tlog", "run", check=check_inspect),
-    Rule(r"\.venv/bin/mavquad fit ident\.tlog --airborne --out my_model\.yaml", "run", check=check_fit("my_model.yaml")),
+    Rule(r"\.venv/bin/mavquad fit ident\.tlog --airborne --out my_model\.yaml", "run",
+         check=check_fit("my_model.yaml")),
     Rule(r"\.venv/bin/mavquad validate my_model\.yaml validation\.tlog --airborne --plots plots/", "run",
          check=check_validate("plots")),
     Rule(r"\.venv/bin/mavquad discrepancy --model my_model\.yaml --flight ident\.tlog --holdout validation\.tlog "
