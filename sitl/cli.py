@@ -153,8 +153,10 @@ def run(args: argparse.Namespace) -> int:
     if prio is not None:
         set_realtime_priority(prio)
 
-    if threading.current_thread() is threading.main_thread():  # SIGTERM: stop cleanly, flush the log
-        signal.signal(signal.SIGTERM, lambda *_: emu.stop())
+    if threading.current_thread() is threading.main_thread():  # stop cleanly, flush the log
+        # SIGINT too: a shell that starts us in the background has set it to "ignore"
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, lambda *_: emu.stop())
     try:
         emu.run()
     except KeyboardInterrupt:

@@ -10,9 +10,9 @@
    the validation RMSE (over the airborne flight, as validate computes it), while a model of a different vehicle (the bundled default, fitted to
    a PX4 S250) does not — so the comparison can fail.
 
-The identification flights run at 1x real time: `mavquad record` stamps packets with the
-wall clock and ground.readers falls back to those stamps when the vehicle clock runs faster
-than real time (see the clock test at the end).
+The identification flights run at 1x real time, as a flight flown by hand would. (A sped-up
+emulator's log reads right too: ground.readers maps vehicle time through the reference
+message's own clock; see the clock test at the end.)
 """
 
 from __future__ import annotations

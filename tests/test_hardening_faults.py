@@ -305,12 +305,17 @@ def test_a_non_finite_model_puts_the_vehicle_in_a_safe_state_with_a_statustext(b
 
 # ---------------------------------------------------------------- clean shutdown
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_sitl_shuts_down_cleanly_and_closes_its_log(tmp_path, sig):
+def _ignore_sigint() -> None:  # what a shell does to a job it starts in the background
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+@pytest.mark.parametrize("sig,parent", [(signal.SIGINT, None), (signal.SIGTERM, None),
+                                        (signal.SIGINT, _ignore_sigint)], ids=["int", "term", "int-bg"])
+def test_sitl_shuts_down_cleanly_and_closes_its_log(tmp_path, sig, parent):
     log = tmp_path / "run.tlog"
     proc = subprocess.Popen([sys.executable, "-m", "ground.cli", "sitl", "--bind", "127.0.0.1:0", "--no-targets",
                              "--speedup", "4", "--log", str(log), "--json"],
-                            cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=parent)
     try:
         line = proc.stderr.readline()
         assert "listening on 127.0.0.1:" in line, line

@@ -552,6 +552,50 @@ def check_synopsis(s: Session, program: str | None, code: str) -> None:
     assert not missing, (code, missing)
 
 
+def _arm_ack_unsigned(port: int, wall_s: float = 3.0):
+    """Send an unsigned MAVLink 2 arm command; the COMMAND_ACK that comes back, if any."""
+    from pymavlink.dialects.v20 import ardupilotmega as v2
+
+    mav, rx = v2.MAVLink(None, 255, 190), v2.MAVLink(None)
+    rx.robust_parsing = True
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.settimeout(0.3)
+    try:
+        sock.sendto(mav.command_long_encode(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0).pack(mav), ("127.0.0.1", port))
+        end = time.monotonic() + wall_s
+        while time.monotonic() < end:
+            try:
+                data = sock.recv(65535)
+            except socket.timeout:
+                continue
+            for m in rx.parse_buffer(data) or []:
+                if m.get_type() == "COMMAND_ACK" and m.command == 400:
+                    return m
+        return None
+    finally:
+        sock.close()
+
+
+def check_signing_enforced(s: Session, proc: Proc) -> None:
+    """A signed emulator answers HEARTBEATs (check_pushed) but refuses unsigned commands."""
+    assert _arm_ack_unsigned(s.port(s.default_bind)) is None, "an unsigned arm command was answered"
+    assert "signing on" in proc.tail() and "commands only from sysid 255" in proc.tail(), proc.tail()
+
+
+def check_mavproxy_key(s: Session, code: str) -> None:
+    """MAVProxy's `signing key WORD` = SHA-256(WORD): the key the emulator read from key.txt."""
+    import hashlib
+
+    from sitl.signing import load_key
+
+    word = re.search(r"signing key (\S+?)\"", code).group(1)
+    assert load_key(s.work / "key.txt") == hashlib.sha256(word.encode("ascii")).digest()
+
+
+def check_signed_snippet(s: Session, r) -> None:
+    assert r.stdout.split() == ["arm", "accepted"], r.stdout + r.stderr[-2000:]
+
+
 def write_markers(s: Session) -> None:
     """markers.csv for the mocap example (the README's user has their own): 2 s of the
     example layout on a slowly turning, climbing quad, Vicon-style mm columns, one occlusion."""
@@ -620,6 +664,12 @@ RULES: list[Rule] = [
     Rule(r"mavquad sitl --sysid 2 --bind 127\.0\.0\.1:\d+ --no-targets", "serve"),
     Rule(r"mavquad sitl --param SR_ATT_HZ=100 --param RC_OVERRIDE_TIME=1 --params-file params\.yaml", "serve"),
     Rule(r"mavquad sitl --list-params", "run", check=check_list_params),
+    # reference: signing
+    Rule(r'echo "my-secret-passphrase" > key\.txt', "shell"),
+    Rule(r"mavquad sitl --signing-key key\.txt --gcs-sysid 255", "serve", extra={"after": check_signing_enforced}),
+    Rule(r'mavproxy\.py --master=udpout:127\.0\.0\.1:\d+ --cmd="signing key my-secret-passphrase"', "client",
+         check=check_mavproxy_key),
+    Rule(r"(?s)import hashlib, os\n.*setup_signing.*", "python", kinds=("python",), check=check_signed_snippet),
     Rule(r"(?s)kind: sitl_script\n.*", "file", kinds=("yaml",)),
     # reference: recording, inspecting, converting, mocap
     Rule(r"mavquad record --connect udpin:127\.0\.0\.1:\d+ --forward udpout:127\.0\.0\.1:\d+ --out flight\.tlog",
@@ -791,6 +841,8 @@ def _run_rule(s: Session, c: Command, rule: Rule, text: str, how: str) -> None:
         rule.check(s, r)
     elif how == "client":
         check_client_url(s, c.text)
+        if rule.check is not None:
+            rule.check(s, c.text)
     elif how == "pyexpr":
         check_pymavlink_expr(s, c.text)
     elif how == "qgc":
@@ -823,6 +875,8 @@ def _run_rule(s: Session, c: Command, rule: Rule, text: str, how: str) -> None:
         proc = s.start(text)
         s.background.append(proc)
         check_pushed(s, proc.argv, proc)
+        if "after" in rule.extra:
+            rule.extra["after"](s, proc)
         if rule.extra.get("until") == "checked":  # an alternative to the section's emulator
             s.stop_emulators()
     elif how == "record":
