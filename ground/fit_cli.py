@@ -71,6 +71,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--gp-sparse", type=int, default=None, metavar="M",
                    help="use a sparse GP with M inducing points on every row instead")
     p.add_argument("--gp-restarts", type=int, default=2, help="marginal-likelihood optimiser restarts")
+    p.add_argument("--gp-lags", type=int, default=2, metavar="L",
+                   help="NARX lags L: x(t) = [y(t-1)..y(t-L), u(t-1)..u(t-L)] (default 2, the thesis's)")
     p.add_argument("--gp-mean", choices=("auto", *GP_MEANS), default="pm",
                    help="GP-NARX prior mean: pm (the fitted process model, the GP on its residual), "
                         "zero (plain GP-NARX, the thesis's), arx "
@@ -111,6 +113,8 @@ def run(args: argparse.Namespace) -> int:
         raise CliError("--tilt-max-deg must be in (0, 90] and --yaw-rate-max-deg-s > 0")
     if args.gp_n_max < 10:
         raise CliError("--gp-n-max must be >= 10")
+    if not 1 <= args.gp_lags <= 8:
+        raise CliError("--gp-lags must be in 1..8")
     odd = () if args.gp_odd.strip() in ("", "none") else tuple(x.strip().replace("-", "_") for x in args.gp_odd.split(","))
     if any(x not in SUBSYSTEMS for x in odd):
         raise CliError(f"--gp-odd expects 'none' or a comma-separated list of {', '.join(SUBSYSTEMS)}, got {args.gp_odd!r}")
@@ -120,6 +124,7 @@ def run(args: argparse.Namespace) -> int:
     progress(f"fit: {len(flights)} segment(s) from {len(args.flights)} file(s)")
     opts = FitOptions(methods=methods, fly=fly, thrust_pm=args.thrust_pm, mass_kg=args.mass_kg,
                       gp_n_max=args.gp_n_max, gp_sparse_inducing=args.gp_sparse, gp_restarts=args.gp_restarts,
+                      lags=args.gp_lags,
                       seed=args.seed, gp_means=("zero", "pm") if mean == "auto" else (mean,),
                       gp_odd=odd, tilt_max_rad=math.radians(args.tilt_max_deg),
                       yaw_rate_max_rad_s=math.radians(args.yaw_rate_max_deg_s))

@@ -422,11 +422,12 @@ class FitOptions:
     lags: int = 2
     gp_n_max: int = 1000
     gp_hyper_subset: int | None = 400
-    # GP-NARX candidates (decimation of the flight rate, lags), chosen per subsystem by
-    # free-run RMSE on the last `gp_holdout` of each identification record (see select_gp)
-    gp_candidates: dict[str, tuple[tuple[int, int], ...]] = field(default_factory=lambda: {
-        "roll": ((2, 2), (4, 2), (8, 2), (4, 1)), "pitch": ((2, 2), (4, 2), (8, 2), (4, 1)),
-        "yaw_rate": ((2, 2), (4, 2), (8, 2), (4, 1)), "thrust": ((1, 2), (2, 2), (4, 2))})
+    # GP-NARX sample-rate candidates (decimations of the flight rate), chosen per subsystem by
+    # free-run RMSE on the last `gp_holdout` of each identification record (see select_gp);
+    # every candidate uses `lags` (the thesis's L = 2). Letting the hold-out also pick L = 1
+    # (tried) helped the noise-free yaw-rate GP but leaves the thesis's model structure.
+    gp_candidates: dict[str, tuple[int, ...]] = field(default_factory=lambda: {
+        "roll": (2, 4, 8), "pitch": (2, 4, 8), "yaw_rate": (2, 4, 8), "thrust": (1, 2, 4)})
     gp_holdout: float = 0.25
     # The GP's prior means (fit_gp) tried with every candidate; select_gp keeps the best on
     # held-out data. Measured with tools/ident_report.py over seeds 0-3: "pm" (the process
@@ -500,8 +501,8 @@ def fit_hybrid(flights: Sequence[Uniform], opts: FitOptions | None = None,
             # one stream per subsystem: a subsystem's GP does not change with which others are fitted
             rng = np.random.default_rng([opts.seed, SUBSYSTEMS.index(sub)])
             odd = (pm.model.bias, 0.0) if sub in opts.gp_odd else None
-            g, g_mean, scores = select_gp(data, dt, td, opts.gp_candidates.get(sub, ((1, opts.lags),)), opts, rng,
-                                  progress, odd, pm.model)
+            candidates = tuple((dec, opts.lags) for dec in opts.gp_candidates.get(sub, (1,)))
+            g, g_mean, scores = select_gp(data, dt, td, candidates, opts, rng, progress, odd, pm.model)
             gp, gp_dt = g.model, g.dt_s
             row["gp"] = {"n_train": g.n_train, "rmse": g.rmse, "fit_pct": g.fit_pct, "delay": g.model.delay,
                          "sample_time_s": g.dt_s, "lags": g.model.lags, "mean": g_mean,

@@ -15,7 +15,7 @@ from ground.validate import THESIS, validate
 from models.experiment import SUBSYSTEMS, NoiseSpec, fly, identification_experiment, validation_experiment
 
 FAST = FitOptions(gp_n_max=250, gp_hyper_subset=None, gp_restarts=1,
-                  gp_candidates={"roll": ((4, 2),), "pitch": ((4, 2),), "yaw_rate": ((4, 2),), "thrust": ((1, 2),)})
+                  gp_candidates={"roll": (4,), "pitch": (4,), "yaw_rate": (4,), "thrust": (1,)})
 
 
 def _flights(noise, seed, duration_s=25.0):
@@ -31,6 +31,19 @@ def fitted(request):
     ident, val = _flights(noise, 11)
     vehicle, summary = fit_hybrid([uniform_from_log(f) for f in ident], FAST)
     return request.param, vehicle, summary, validate(vehicle, uniform_from_log(val))
+
+
+def test_gp_narx_lags_are_the_thesis_L2_by_default(fitted):
+    _, vehicle, summary, _ = fitted
+    assert {summary.rows[s]["gp"]["lags"] for s in SUBSYSTEMS} == {2}
+
+
+def test_gp_narx_lags_are_configurable():
+    ident, _ = _flights(None, 3, duration_s=12.0)
+    opts = FitOptions(gp_n_max=120, gp_hyper_subset=None, gp_restarts=1, lags=3, methods={"roll": "gp"},
+                      gp_candidates={"roll": (4,)})
+    _, summary = fit_hybrid([uniform_from_log(ident[0])], opts)
+    assert summary.rows["roll"]["gp"]["lags"] == 3
 
 
 def test_gp_means_and_symmetry_per_subsystem(fitted):

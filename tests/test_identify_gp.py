@@ -73,5 +73,7 @@ def test_fit_cli_rejects_bad_gp_flags(tmp_path, capsys):
     assert main(["fit", str(tmp_path / "x.npz"), "--out", out, "--gp-odd", "roll,elevator"]) == 1
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "--gp-odd" in err
+    assert main(["fit", str(tmp_path / "x.npz"), "--out", out, "--gp-lags", "0"]) == 1
+    assert "--gp-lags" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["fit", str(tmp_path / "x.npz"), "--out", out, "--gp-mean", "cubic"])
