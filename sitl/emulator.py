@@ -13,7 +13,7 @@ import math
 import sys
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -445,5 +445,4 @@ class Emulator:
                 "tx_packets": st.tx_packets, "rejects": self.rejects()[0], "overruns": self.clock.overruns,
                 "nonfinite_steps": self.nonfinite_steps,
                 "handler_errors": self.handler_errors, "log_error": self.log_error, "signing": self.signing.active,
-                "refused": {k: getattr(self.access.stats, k) for k in
-                            ("unsigned", "bad_signature", "replay", "not_gcs", "setup_refused")}}
+                "refused": {k: v for k, v in asdict(self.access.stats).items() if k != "by_name"}}

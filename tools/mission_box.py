@@ -88,8 +88,11 @@ class Vehicle:
         elif t == "HEARTBEAT" and msg.get_srcComponent() == 1:
             self.armed = bool(msg.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
         elif t == "STATUSTEXT":
-            print(f"  vehicle: {msg.text}", file=sys.stderr)
+            self.on_statustext(msg)
         return msg
+
+    def on_statustext(self, msg) -> None:
+        print(f"  vehicle: {msg.text}", file=sys.stderr)
 
     def wait(self, type_, cond=None, sim_s: float = 30.0):
         start, t0 = self.sim_ms, time.monotonic()

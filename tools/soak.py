@@ -103,31 +103,23 @@ class Watched(Vehicle):
             pass
         self.local_port = self.m.port.getsockname()[1]
 
+    def on_statustext(self, msg) -> None:  # counted, not printed: hours of missions
+        self.statustexts += 1
+        self.last_text = msg.text
+
     def drain_backlog(self) -> None:
         """Consume what queued while the full telemetry set was still on."""
         while self.m.recv_match(blocking=False) is not None:
             pass
 
     def recv(self):
-        """mission_box.Vehicle.recv without printing every STATUSTEXT (hours of missions)."""
+        """mission_box.Vehicle.recv, also watching the streams for sim-time gaps."""
         if self.stop_event.is_set():
             raise InterruptedError("soak over")
-        if time.monotonic() - getattr(self, "_last_hb", 0.0) > 1.0:
-            self.heartbeat()
-            self._last_hb = time.monotonic()
-        msg = self.m.recv_match(blocking=True, timeout=0.2)
-        if msg is None or msg.get_type() == "BAD_DATA":
+        msg = super().recv()
+        if msg is None:
             return None
-        if getattr(msg, "time_boot_ms", None) is not None:
-            self.sim_ms = max(self.sim_ms, msg.time_boot_ms)
         t = msg.get_type()
-        if t == "LOCAL_POSITION_NED":
-            self.pos = (msg.x, msg.y, msg.z)
-        elif t == "HEARTBEAT" and msg.get_srcComponent() == 1:
-            self.armed = bool(msg.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
-        elif t == "STATUSTEXT":
-            self.statustexts += 1
-            self.last_text = msg.text
         if t in PERIOD_MS and msg.get_srcComponent() == 1 and self.watching:
             self.samples += 1
             prev = self.last_ms.get(t)
