@@ -213,3 +213,20 @@ def test_send_inputs_ships_the_log_bytes(logs, tmp_path, scheduler):  # noqa: F8
     assert row["result"]["subsystems"] == json.loads(hand)["subsystems"]
     notes = (out / "models" / f"{logs[0].stem}.yaml").read_text()
     assert "mavquad-batch-" in notes and str(logs[0]) not in notes  # it read the sent copy
+
+
+def test_embedded_workers_run_with_the_measured_settings(scheduler):  # noqa: F811
+    """The embedded cluster's workers use WORKER_CONFIG (not Dask's defaults, which cost a fit
+    15-25 % more CPU: tools/bench_batch.py): glibc's own malloc trimming, a quiet event loop."""
+    import os
+
+    import dask
+    import distributed
+
+    def settings():
+        return (os.environ.get("MALLOC_TRIM_THRESHOLD_"), dask.config.get("distributed.worker.profile.enabled"),
+                dask.config.get("distributed.admin.tick.interval"), os.environ.get("OPENBLAS_NUM_THREADS"))
+
+    with distributed.Client(scheduler) as c:
+        seen = set(c.run(settings).values())
+    assert seen == {(os.environ.get("MALLOC_TRIM_THRESHOLD_"), False, "1s", "1")}, seen

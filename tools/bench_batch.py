@@ -8,9 +8,9 @@ the fit code first, and the cluster's start-up (processes + imports) is counted 
 paid once per run, not per task. Overhead per task = wall time of --noop
 empty tasks on the cluster / their number. On a machine shared with other work the speedup
 is what the free cores allow: the load average is printed next to it.
-Each task's CPU seconds are reported on both sides (the worker's include its event loop): on a
-2-vCPU VM shared with other work, two fits at once take more CPU each than one alone, which
-caps the speedup below the worker count whatever the scheduler does.
+Each task's CPU seconds are reported on both sides (the worker's include its event loop); the
+two agree within a few per cent since the embedded cluster runs its workers with
+ground.batch.cluster.WORKER_CONFIG (with Dask's defaults a worker's fit took 15-25 % more CPU).
 The last line is one JSON object.
 """
 
@@ -117,7 +117,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{f'{args.workers} workers':28s}{cluster_s:10.2f}   speedup {result['speedup']:.2f}x")
     print(f"{'  + start-up and imports':28s}{start_s:10.2f}   speedup {result['speedup_with_start']:.2f}x")
     print(f"{'mean task':28s}{task_s:10.2f}   CPU {task_cpu_serial:.2f} s serial, {task_cpu_cluster:.2f} s on a "
-          "worker process (two at once on a shared machine: more CPU for the same fit)")
+          "worker process")
     print(f"scheduler overhead per task: {overhead_ms:.2f} ms ({args.noop} empty tasks); load average {load:.1f}")
     print(json.dumps(result))
     return 0
