@@ -373,7 +373,8 @@ class Emulator:
         t = self.clock.t_s
         if self.script:
             self._inject_script(t)
-        self.signing.refresh()
+        if self.signing.key is not None:  # the outgoing timestamp matters only while signing
+            self.signing.refresh()
         for inb in self.link.poll():
             if is_signed_frame(inb.raw):  # the verdict the access policy acts on
                 inb = inb._replace(auth=self.signing.check(inb.raw))
@@ -386,7 +387,8 @@ class Emulator:
             v.model_fault()
         v.after_step(state)
         self.battery = battery.step(self.battery, battery.current_for_thrust(cmd.thrust_norm, v.armed), self.dt)
-        v.check_battery(battery.remaining_frac(self.battery, v.p["BATT_CAPACITY"]))
+        if v.checks_due:
+            v.check_battery(battery.remaining_frac(self.battery, v.p["BATT_CAPACITY"]))
         tick = self.clock.advance()
         if v.param_queue:
             peer, names = v.param_queue[0]

@@ -112,6 +112,8 @@ class Signing:
         self.key = key
         self.streams.clear()
         self.timestamp = max(self.timestamp, int(timestamp))
+        if key is not None:  # not refreshed per tick while unsigned: catch up with the clock now
+            self.refresh()
 
     def refresh(self) -> None:
         """Keep the outgoing timestamp at least at wall time (called once per tick): receivers

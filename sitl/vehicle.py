@@ -39,6 +39,10 @@ LANDED_ALT_M = 0.02
 LANDED_VZ_M_S = 0.1
 PREARM_THROTTLE_MAX = 0.1  # stick modes arm only with the throttle this low (0..1; ArduPilot "Throttle too high")
 PREARM_LEAN_MAX_DEG = 25.0  # ArduPilot's pre-arm attitude check (AHRS leaning more than 25 deg)
+# Failsafe and battery checks run at this rate, not every tick: their timeouts are 0.5 s and
+# more, and ArduCopter likewise reads its battery monitor at 10 Hz and checks the GCS link in a
+# slow loop (AP_BattMonitor::read, failsafe_gcs_check). At 400 Hz they were ~8 % of a tick.
+FAILSAFE_CHECK_HZ = 10.0
 REJECT_TEXT_PERIOD_S = 1.0  # at most one "Rejected: ..." STATUSTEXT per this much simulated time
 
 
@@ -78,6 +82,8 @@ class Vehicle:
         self.s = AutopilotState(mode=personality.initial_mode, vehicle=model.state)
         self.param_queue: list[tuple[Any, list[str]]] = []  # PARAM_REQUEST_LIST replies, paced
         params.observers.append(self._param_changed)
+        self.checks_due = True  # this tick runs the failsafe checks (FAILSAFE_CHECK_HZ)
+        self._ticks_to_checks = 0
 
     def boot(self) -> None:
         """Enter the boot mode once the parameters are final (ArduPilot INITIAL_MODE)."""
@@ -299,7 +305,11 @@ class Vehicle:
         s.t = t
         self.rc.tick(t)
         self.mission.update(t)
-        failsafe.check(self)
+        self._ticks_to_checks -= 1
+        self.checks_due = self._ticks_to_checks <= 0
+        if self.checks_due:
+            self._ticks_to_checks = max(1, int(round(1.0 / (FAILSAFE_CHECK_HZ * dt))))
+            failsafe.check(self)
         cmd = MODES[s.mode].update(self, dt) if s.armed else PilotCommand()
         if not s.armed:
             self.pc.reset()

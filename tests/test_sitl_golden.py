@@ -13,7 +13,11 @@ from pymavlink import mavutil
 import sitl_scripts
 from sitl.statustext import join_chunks
 
-# re-recorded when the vehicle started sending a HEARTBEAT on its first tick (#14: the first
+# re-recorded when the failsafe and battery checks moved from every tick to 10 Hz (#14, vehicle logic
+# at its own rate): each failsafe now fires at the next 0.1 s boundary, up to 55 ms later than before
+# (rc_failsafe 10.8975 -> 10.9 s, gcs_failsafe 11.9975 -> 12.0 s, battery 4.845 -> 4.9 s, setpoint
+# timeouts 26.95 -> 27.0 s and 12.95 -> 13.0 s); the STATUSTEXTs, modes and landings are the same.
+# Before that, re-recorded when the vehicle started sending a HEARTBEAT on its first tick (#14: the first
 # one came 1 s after start, its 1 Hz slot): one more HEARTBEAT at 2.5 ms in each tlog, every
 # other message the same in content and time (compared).
 # Before that, re-recorded when the MAVLink sequence number started advancing (#14: every packet carried
@@ -26,15 +30,15 @@ from sitl.statustext import join_chunks
 # RC-loss scenarios fail the receiver (SIM_RC_FAIL) instead of relying on there being none.
 # The flights are the ones recorded on c222ca6 before the refactor (the same STATUSTEXTs).
 HASHES = {
-    "guided_goto_land": "fd06462e0f22300c36157afa8a19bd09c6e443c52a9db87370f89798dfbb99d3",
+    "guided_goto_land": "b6dfff8867681ba0a27e5f4fe59ccf98762a75af510622d19d0ecccec67aee3f",
     "auto_mission": "0a9c1350b7ebcc136f324fc5f44d35068875e32b05d176a51b070f02417f6b1e",
     "rtl_phases": "6faa4bde4c8e84368d9466843eb8cd5ac2cf8666769a6befa25cc8eafa2fda67",
     "stick_modes": "316ac04b4ca6574544108b272ed7da31526ff6839a070e837d871dcf8535a043",
-    "rc_failsafe": "bfcd18703361e7553ea2cdf97373c36976fddbab18258132d6105e23f2c2460d",
+    "rc_failsafe": "89adf732f263d48399f5b3773c14014e42f864d3adf06174375199b06a24c10f",
     "rc_receiver_fallback": "534d0b85c0b9ff951527618d395ee6b29c72efadeaa2b971583471fdfc60f297",
-    "gcs_failsafe": "faf31e83619b198bb5947c874f7fac07d4fb9942ad5efcc7335b82e28f9b178c",
-    "battery_failsafe": "dd9f08cc4e3e8af92db117a10a35e8d52bd136f1bf20aab409d8a773d028af6e",
-    "nogps_attitude": "dfda341bad7e28d16ef6d3dcb0002f57cc52c8475ed155e481963ca8890bcefa",
+    "gcs_failsafe": "49193d18e87f53fe48adcc1a461005db15275f626f6fa4539bdabaf2d8775597",
+    "battery_failsafe": "9419bcddccb66930247bedfa5cce21b2dec1fe35c71f25a772755bd7b203d7ae",
+    "nogps_attitude": "fdb2eb35faecd7d1b51fee7a6900964024b8aa7d1a30940768495061618c681c",
     "px4_offboard": "1bad79c7d3acf9c634546efc1adfa1797fbff7f977efd29960a79faf9a430cc0",
     "px4_takeoff_mission_rtl": "70347b72c4276b8cd02e5903ce3d780a8d0b1fa260db31639294e58d64f7a9fe",
     "px4_sticks": "bcb0f386294f960eaca5dbb42836e5bf95bda5b1ef686a6a4ac6fbed4c3b5a16",

@@ -55,6 +55,11 @@ from sitl.personality import Mode  # noqa: E402
 from sitl.modes.state import Setpoint, SetpointKind  # noqa: E402
 
 RATE_HZ = 400.0
+# the performance issue's goals (#14), reported against, never asserted
+LOCKSTEP_GOAL_X = {"hybrid": 100.0, "physics": 60.0}  # lockstep with full telemetry, x real time
+RATIO_GOAL = 0.7  # emulator_vs_bare: the shell costs at most 30 % of a tick
+START_GOAL_S = 0.5  # process start to the first HEARTBEAT on the wire
+JITTER_GOAL_MS = 0.5  # real-time tick lateness p99 under the flood
 
 
 def models() -> dict[str, Path]:
@@ -366,15 +371,19 @@ def main(argv: list[str] | None = None) -> int:
                 j = r["jitter_rt_priority"]
                 print(f"{name:<8} jitter at SCHED_FIFO {j['priority']}: p50 {j['p50_ms']:.3f}  p99 {j['p99_ms']:.3f}  "
                       f"max {j['max_ms']:.2f} ms")
-    floors = {}
+    goals = {}
     for n, r in out["models"].items():
-        f = floors[n] = {"lockstep_ge_20x": r["lockstep"]["speedup"] >= 20.0,
-                         "start_le_0_5s": r["start"].get("first_heartbeat_p50_s", math.inf) <= 0.5}
+        ls = r["lockstep"]
+        g = goals[n] = {f"lockstep_ge_{LOCKSTEP_GOAL_X.get(n, 0):g}x": ls["speedup"] >= LOCKSTEP_GOAL_X.get(n, 0),
+                        f"emulator_vs_bare_ge_{RATIO_GOAL:g}": ls["emulator_vs_bare"] >= RATIO_GOAL,
+                        f"start_le_{START_GOAL_S:g}s": r["start"].get("first_heartbeat_p50_s", math.inf) <= START_GOAL_S}
         if "jitter" in r:
-            f["jitter_p99_le_2ms"] = r["jitter"]["p99_ms"] <= 2.0
+            g[f"jitter_p99_le_{JITTER_GOAL_MS:g}ms"] = r["jitter"]["p99_ms"] <= JITTER_GOAL_MS
         if "jitter_rt_priority" in r:
-            f["jitter_rt_p99_le_2ms"] = r["jitter_rt_priority"]["p99_ms"] <= 2.0
-    out["floors_met"] = floors
+            g[f"jitter_rt_p99_le_{JITTER_GOAL_MS:g}ms"] = r["jitter_rt_priority"]["p99_ms"] <= JITTER_GOAL_MS
+    out["goals_met"] = goals
+    print("goals: " + "; ".join(f"{n}: " + ", ".join(f"{k} {'yes' if ok else 'NO'}" for k, ok in g.items())
+                                for n, g in goals.items()))
     out["loadavg_after"] = list(os.getloadavg())
     print(f"load average before/after: {out['loadavg_before'][0]:.1f} / {out['loadavg_after'][0]:.1f} "
           f"on {out['cpus']} CPUs (other jobs share this machine)")
