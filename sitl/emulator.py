@@ -415,11 +415,13 @@ class Emulator:
         clk = self.clock
         ms, us = clk.time_ms, clk.time_us
         send, log, build = self.link.send_bytes, self.log is not None, self._telemetry
-        pack = self.packer.pack
+        packer = self.packer
+        wire = packer.wire.pack if packer.fast else None  # unsigned MAVLink 2: straight to the layouts
         for name, to in due:
             if name == "SERVO_OUTPUT_RAW" and not s.rotor_rad_s:
                 continue
-            data = pack(build[name](v, s, ms, us))
+            msg = build[name](v, s, ms, us)
+            data = wire(name, msg.fields) if wire is not None else packer.pack(msg)
             for p in to:
                 if p is not LOG_PEER:
                     send(data, p)

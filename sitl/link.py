@@ -264,7 +264,15 @@ class DatagramLink:
         return [Inbound(m, s, c, peer, raw) for m, s, c, raw in self._parser(peer).parse(data)]
 
     def send_bytes(self, data: bytes, peer: Peer | None = None) -> None:
-        for p in (self.peers if peer is None else (peer,)):
+        if peer is not None:  # the telemetry path: one peer, no loop (~300 calls a simulated second)
+            if peer != SCRIPT_PEER:
+                try:
+                    self._transmit(data, peer)
+                    self.stats.tx_packets += 1
+                except OSError:
+                    self.stats.tx_errors += 1
+            return
+        for p in self.peers:
             if p == SCRIPT_PEER:
                 continue
             try:

@@ -13,7 +13,11 @@ from pymavlink import mavutil
 import sitl_scripts
 from sitl.statustext import join_chunks
 
-# re-recorded when the failsafe and battery checks moved from every tick to 10 Hz (#14, vehicle logic
+# re-recorded when every telemetry stream got phase 0 (#14: the messages due on a tick are built back
+# to back, 12 % faster lockstep): each message keeps its rate, only its tick within the interval moved
+# (ATTITUDE at ticks 0, 8, 16, ... instead of 6, 14, ...); the vehicle's flight is the same (the
+# STATUSTEXTs and their times were compared equal).
+# Before that, re-recorded when the failsafe and battery checks moved from every tick to 10 Hz (#14, vehicle logic
 # at its own rate): each failsafe now fires at the next 0.1 s boundary, up to 55 ms later than before
 # (rc_failsafe 10.8975 -> 10.9 s, gcs_failsafe 11.9975 -> 12.0 s, battery 4.845 -> 4.9 s, setpoint
 # timeouts 26.95 -> 27.0 s and 12.95 -> 13.0 s); the STATUSTEXTs, modes and landings are the same.
@@ -30,18 +34,18 @@ from sitl.statustext import join_chunks
 # RC-loss scenarios fail the receiver (SIM_RC_FAIL) instead of relying on there being none.
 # The flights are the ones recorded on c222ca6 before the refactor (the same STATUSTEXTs).
 HASHES = {
-    "guided_goto_land": "b6dfff8867681ba0a27e5f4fe59ccf98762a75af510622d19d0ecccec67aee3f",
-    "auto_mission": "0a9c1350b7ebcc136f324fc5f44d35068875e32b05d176a51b070f02417f6b1e",
-    "rtl_phases": "6faa4bde4c8e84368d9466843eb8cd5ac2cf8666769a6befa25cc8eafa2fda67",
-    "stick_modes": "316ac04b4ca6574544108b272ed7da31526ff6839a070e837d871dcf8535a043",
-    "rc_failsafe": "89adf732f263d48399f5b3773c14014e42f864d3adf06174375199b06a24c10f",
-    "rc_receiver_fallback": "534d0b85c0b9ff951527618d395ee6b29c72efadeaa2b971583471fdfc60f297",
-    "gcs_failsafe": "49193d18e87f53fe48adcc1a461005db15275f626f6fa4539bdabaf2d8775597",
-    "battery_failsafe": "9419bcddccb66930247bedfa5cce21b2dec1fe35c71f25a772755bd7b203d7ae",
-    "nogps_attitude": "fdb2eb35faecd7d1b51fee7a6900964024b8aa7d1a30940768495061618c681c",
-    "px4_offboard": "1bad79c7d3acf9c634546efc1adfa1797fbff7f977efd29960a79faf9a430cc0",
-    "px4_takeoff_mission_rtl": "70347b72c4276b8cd02e5903ce3d780a8d0b1fa260db31639294e58d64f7a9fe",
-    "px4_sticks": "bcb0f386294f960eaca5dbb42836e5bf95bda5b1ef686a6a4ac6fbed4c3b5a16",
+    "guided_goto_land": "b27fe5ff28bed618b90bd111d5a2af21bb7ddbdb1348709824a8522d45b57c45",
+    "auto_mission": "79224ff3b2a3d92fb1966581c06ca50eabf3552b5a2268ed2ab6d9294da42c1a",
+    "rtl_phases": "423a4aa3680f2422c0deb4dcb55f140b6efa240360ef7a43415c5539f3337e0b",
+    "stick_modes": "626165955a20b2cd3023fc7ff772ac7998a908ed195911f353f4af5fc2989dc0",
+    "rc_failsafe": "5c2b9422d39aff926dc9361444f29dbf38434f7044606b037cad6803653638c6",
+    "rc_receiver_fallback": "479bf0109487134f029511114e9d907e43b2de25dc7ab4da6a6c67898747ad22",
+    "gcs_failsafe": "076f0a7fd793ad8af08882925d309dcbc512a76e5ea22e98e65624e09595327c",
+    "battery_failsafe": "54166687bf9355e2158ab35baac4f0a0a34ebf3269b65d17c61c7670ca286214",
+    "nogps_attitude": "d461b78f09dea7a5c6a20bfb8843372e04712a5ac113f6b262004e228272dd7d",
+    "px4_offboard": "62b0107eda7ad665f1d50606a900651788c932d7b86e81363a16f0aa1520dd21",
+    "px4_takeoff_mission_rtl": "59c08b3bf12e62a9b2591eee0f989a70249a1845358d19d5716fe2ff5ab3c929",
+    "px4_sticks": "d9d004a257da6cb2d79fa022260de7817fd43ff82e52e39ef9175a449098229c",
 }
 
 # what each scenario must show, in order, among the vehicle's STATUSTEXTs; and whether it
