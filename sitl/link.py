@@ -19,6 +19,7 @@ verdict; sitl/tlog.py strips signatures from whatever is logged.
 from __future__ import annotations
 
 import errno
+import select
 import socket
 from collections import deque
 from dataclasses import dataclass, field
@@ -301,6 +302,17 @@ class UdpLink(DatagramLink):
         self.sock.bind(bind)
         self.sock.setblocking(False)
         self.local_addr: Peer = self.sock.getsockname()
+        # most ticks nothing has arrived: a zero-timeout poll says so in ~0.3 us, where a
+        # recvfrom that raises BlockingIOError takes ~0.8 us (and 2-3 us of a 25 us tick in the loop)
+        self._poller = None
+        if hasattr(select, "poll"):
+            self._poller = select.poll()
+            self._poller.register(self.sock, select.POLLIN)
+
+    def poll(self, max_datagrams: int = 64) -> list[Inbound]:
+        if self._poller is not None and not self._poller.poll(0):
+            return []
+        return super().poll(max_datagrams)
 
     @staticmethod
     def _resolve(p: Peer) -> Peer:
