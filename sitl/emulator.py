@@ -132,6 +132,7 @@ class Emulator:
         self._script_i = 0
         self._script_packers: dict[tuple[int, int], Packer] = {}
         self.battery = battery.BatteryState()
+        self._battery_t = 0.0  # simulated time of the battery's last sample [s]
         self.epoch_unix_s = LOCKSTEP_EPOCH_UNIX_S if cfg.lockstep else time.time()
         self.nonfinite_steps = 0
         self.log_error = ""
@@ -386,8 +387,11 @@ class Emulator:
             state = v.model.reset(v.state)
             v.model_fault()
         v.after_step(state)
-        self.battery = battery.step(self.battery, battery.current_for_thrust(cmd.thrust_norm, v.armed), self.dt)
-        if v.checks_due:
+        if v.checks_due:  # the battery monitor samples at the checks' rate, as AP_BattMonitor reads at 10 Hz:
+            # the current now, times the time since the last sample
+            self.battery = battery.step(self.battery, battery.current_for_thrust(cmd.thrust_norm, v.armed),
+                                        t + self.dt - self._battery_t)
+            self._battery_t = t + self.dt
             v.check_battery(battery.remaining_frac(self.battery, v.p["BATT_CAPACITY"]))
         tick = self.clock.advance()
         if v.param_queue:
