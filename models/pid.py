@@ -78,7 +78,11 @@ class Pid:
         u_pd = g.kp * e - g.kd * dy_dt
         if integrate and g.ki > 0.0 and abs(e) < g.i_zone:
             i_new = self.integral + g.ki * e * dt
-            i_new = max(-g.i_limit, min(g.i_limit, i_new))
+            # max(-lim, min(lim, i_new)) spelled out: the same result (NaN, ±0 included)
+            # without two builtin calls on the controllers' per-tick path
+            lim = g.i_limit
+            i_new = i_new if i_new < lim else lim
+            i_new = i_new if i_new > -lim else -lim
             u_try = u_pd + i_new
             # conditional integration: don't wind further into a saturated output
             if not (abs(u_try) > g.out_limit and (u_try > 0.0) == (e > 0.0)):

@@ -72,6 +72,7 @@ class PositionController:
         self._e_max_xy, self._e_max_z = (self.g.speed_max_m_s * max(gn.kd, 1e-9) / gn.kp if gn.kp > 0.0 else None
                                          for gn in (self.g.xy, self.g.z))
         self._a_h_max = gravity_m_s2 * math.tan(self.g.tilt_max_rad)  # the total tilt, not each axis, is limited
+        self._i_zone = self.g.i_speed_zone_m_s
 
     def reset(self) -> None:
         for pid in (self.x, self.y, self.z):
@@ -79,19 +80,26 @@ class PositionController:
 
     def _axis(self, pid: Pid, e_max: float | None, ref: float, pos: float, vel: float, vel_ref: float,
               dt: float) -> float:
+        # min/max are spelled out as conditionals on this per-tick path: max(a, b) is
+        # `b if b > a else a`, min(a, b) is `b if b < a else a` (the same result, NaN and ±0
+        # included, without the builtin calls).
         if ref != ref:  # NaN: velocity control, P on velocity with the damping gain
             pid.reset()
             u = pid.g.kd * (vel_ref - vel)
-            return max(-pid.g.out_limit, min(pid.g.out_limit, u))
+            lim = pid.g.out_limit
+            u = u if u < lim else lim  # max(-lim, min(lim, u))
+            return u if u > -lim else -lim
         # Clamp the error so the PD's steady cruise speed (kp e / kd) stays <= speed_max
         # (e_max = speed_max kd / kp of the axis' gains; None without P).
         if e_max is not None:
-            ref = pos + max(-e_max, min(e_max, ref - pos))
+            e = ref - pos
+            e = e if e < e_max else e_max  # max(-e_max, min(e_max, e))
+            ref = pos + (e if e > -e_max else -e_max)
         # Derivative on the measurement, relative to the feed-forward velocity. Integrate only
         # near steady state (slow relative motion), so a steady disturbance (wind, hover-thrust
         # error) is trimmed out while a long move does not wind the integrator up.
         rel = vel - vel_ref
-        return pid.update(ref, pos, dt, dy_dt=rel, integrate=abs(rel) < self.g.i_speed_zone_m_s)
+        return pid.update(ref, pos, dt, rel, abs(rel) < self._i_zone)
 
     def update(self, state: VehicleState, target: PositionTarget, hover_thrust_norm: float,
                dt: float) -> PilotCommand:
@@ -116,11 +124,15 @@ class PositionController:
         pitch_ref = math.atan2(-a_fwd, grav)
         roll_ref = math.atan2(a_right * math.cos(pitch_ref), grav)
         # eq. 16 with tilt compensation, on the measured attitude
-        tilt = max(math.cos(roll) * math.cos(pitch), 0.5)
+        tilt = math.cos(roll) * math.cos(pitch)
+        tilt = 0.5 if 0.5 > tilt else tilt  # max(tilt, 0.5), as in _axis
         thrust = hover_thrust_norm * (grav - a_d) / (grav * tilt)
-        thrust = min(max(thrust, 0.0), 1.0)
+        thrust = 0.0 if 0.0 > thrust else thrust  # min(max(thrust, 0.0), 1.0)
+        thrust = 1.0 if 1.0 < thrust else thrust
         yaw_rate = target.yaw_rate_rad_s if target.yaw_rate_rad_s == target.yaw_rate_rad_s else 0.0
         if target.yaw_rad == target.yaw_rad:
             yaw_rate += g.yaw_kp * frames.wrap_pi(target.yaw_rad - yaw)
-        yaw_rate = max(-g.yaw_rate_max_rad_s, min(g.yaw_rate_max_rad_s, yaw_rate))
+        lim = g.yaw_rate_max_rad_s
+        yaw_rate = yaw_rate if yaw_rate < lim else lim  # max(-lim, min(lim, yaw_rate))
+        yaw_rate = yaw_rate if yaw_rate > -lim else -lim
         return PilotCommand(roll_ref, pitch_ref, yaw_rate, thrust)
