@@ -242,6 +242,7 @@ class HybridVehicle:
         self.config = c = config
         self._g = c.gravity_m_s2
         self._inv_m = 1.0 / c.mass_kg
+        self._weight_n = c.mass_kg * c.gravity_m_s2  # the ground-contact test, once rather than per tick
         # Physical effects added by the discrepancy workflow (models/effects.py): command
         # filters before the subsystems, force terms in the kinematics.
         self.effects = EffectSet(tuple(effects))
@@ -280,6 +281,7 @@ class HybridVehicle:
         s = initial_state or VehicleState()
         self.effects.reset()
         self._runners = {n: make_runner(c.subsystem(n)) for n in SUBSYSTEMS}
+        self._run = tuple(self._runners[n] for n in SUBSYSTEMS)  # step's order, no dict look-ups per tick
         roll, pitch, yaw = s.euler_rad
         airborne = s.pos_ned_m[2] < 0.0 or not s.on_ground
         if not airborne:
@@ -303,31 +305,32 @@ class HybridVehicle:
         return self._state
 
     def step(self, cmd: PilotCommand, dt: float) -> VehicleState:
-        c, r = self.config, self._runners
-        g = self._g
+        c = self.config
+        r_roll, r_pitch, r_yaw_rate, r_thrust = self._run
+        weight = self._weight_n
         if self.effects.filters:
             cmd = self.effects.filter_command(cmd, dt)
         tmax, ymax = c.tilt_max_rad, c.yaw_rate_max_rad_s
         thrust_in = cmd.thrust_norm if cmd.thrust_norm == cmd.thrust_norm else 0.0
         thrust_in = 0.0 if thrust_in < 0.0 else 1.0 if thrust_in > 1.0 else thrust_in
-        thrust = r["thrust"].step(thrust_in, dt)
+        thrust = r_thrust.step(thrust_in, dt)
         self._thrust = thrust = thrust if thrust > 0.0 else 0.0
         roll0, pitch0, yaw0 = self._att
         x, y, z = self._pos
-        on_ground = z >= 0.0 and self._vel[2] >= 0.0 and thrust <= c.mass_kg * g
+        on_ground = z >= 0.0 and self._vel[2] >= 0.0 and thrust <= weight
         if on_ground:
             # the legs hold the vehicle level and still; the attitude loops idle (as the
             # physics vehicle's controller does when landed)
-            for name in ("roll", "pitch", "yaw_rate"):
-                r[name].reset(0.0, 0.0)
+            for run in (r_roll, r_pitch, r_yaw_rate):
+                run.reset(0.0, 0.0)
             self._att = (0.0, 0.0, yaw0)
             self._yaw_rate = 0.0
             self._pos, self._vel = (x, y, 0.0), (0.0, 0.0, 0.0)
             self._state = self._snapshot((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), True)
             return self._state
-        roll = r["roll"].step(_clamp(cmd.roll_ref_rad, tmax), dt)
-        pitch = r["pitch"].step(_clamp(cmd.pitch_ref_rad, tmax), dt)
-        yaw_rate = r["yaw_rate"].step(_clamp(cmd.yaw_rate_ref_rad_s, ymax), dt)
+        roll = r_roll.step(_clamp(cmd.roll_ref_rad, tmax), dt)
+        pitch = r_pitch.step(_clamp(cmd.pitch_ref_rad, tmax), dt)
+        yaw_rate = r_yaw_rate.step(_clamp(cmd.yaw_rate_ref_rad_s, ymax), dt)
         yaw = frames.wrap_pi(yaw0 + 0.5 * (self._yaw_rate + yaw_rate) * dt)
         self._att = (roll, pitch, yaw)
         self._yaw_rate = yaw_rate
@@ -340,7 +343,7 @@ class HybridVehicle:
         landed = False
         if z >= 0.0:  # the ground is a rigid plane: no sinking
             z = 0.0
-            if thrust <= c.mass_kg * g:
+            if thrust <= weight:
                 vx = vy = vz = 0.0
                 acc = (0.0, 0.0, 0.0)
                 landed = True
@@ -371,11 +374,10 @@ class HybridVehicle:
         if q is None:
             q = frames.quat_from_euler(*att)
         f_body = frames.quat_rotate_inv(q, (acc[0], acc[1], acc[2] - self._g))
-        return VehicleState(
-            pos_ned_m=self._pos, vel_ned_m_s=self._vel, acc_ned_m_s2=acc, q_wxyz=q,
-            omega_frd_rad_s=frames.body_rates_from_euler_rates(att, euler_dot),
-            specific_force_frd_m_s2=f_body, thrust_n=self._thrust, rotor_rad_s=(), on_ground=on_ground,
-        )
+        # positional (field order: pos, vel, acc, q, omega, specific force, thrust, rotors,
+        # on_ground): building it by keyword costs more, once per tick
+        return VehicleState(self._pos, self._vel, acc, q, frames.body_rates_from_euler_rates(att, euler_dot),
+                            f_body, self._thrust, (), on_ground)
 
     @property
     def hover_problem(self) -> str:

@@ -115,12 +115,13 @@ class FopdtStepper:
 
     def step(self, u: float) -> float:
         """Hold u for one dt; returns the output at the end of the interval."""
-        d, buf = self._d, self._buf
+        a, b0, b1, c, n = self._d
+        buf = self._buf
         size = len(buf)
         self._head = h = (self._head + 1) % size
         buf[h] = u
-        self.y = d.a * self.y + d.b0 * buf[(h - d.n) % size] + d.b1 * buf[(h - d.n - 1) % size] + d.c
-        return self.y
+        self.y = y = a * self.y + b0 * buf[(h - n) % size] + b1 * buf[(h - n - 1) % size] + c
+        return y
 
 
 @dataclass(frozen=True)
