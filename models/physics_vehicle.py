@@ -88,7 +88,7 @@ class PhysicsVehicle:
         s = self._plant
         if self.effects.filters:
             cmd = self.effects.filter_command(cmd, dt)
-        landed = plant.resting_on_ground(s, self.params)
+        landed = self._state.on_ground  # resting_on_ground(s, params): _state is always s's snapshot
         t, l, m, n = self.controller.update(cmd, s.q_wxyz, s.omega_frd_rad_s, dt, landed)
         rotor_cmd = allocate(t, l, m, n, self.params)
         self._plant = plant.step(s, rotor_cmd, self.params, dt, self.effects.force_effects)
@@ -97,16 +97,12 @@ class PhysicsVehicle:
 
     # -- helpers ------------------------------------------------------------------
     def _snapshot(self, s: plant.PlantState) -> VehicleState:
-        acc = plant.acceleration_ned(s, self.params, self.effects.force_effects)
-        g = self.params.gravity_m_s2
-        f_ned = (acc[0], acc[1], acc[2] - g)  # specific force = acceleration - gravity
-        return VehicleState(
-            pos_ned_m=s.pos_ned_m, vel_ned_m_s=s.vel_ned_m_s, acc_ned_m_s2=acc, q_wxyz=s.q_wxyz,
-            omega_frd_rad_s=s.omega_frd_rad_s,
-            specific_force_frd_m_s2=frames.quat_rotate_inv(s.q_wxyz, f_ned),
-            thrust_n=plant.thrust_n(s, self.params), rotor_rad_s=s.rotor_rad_s,
-            on_ground=plant.resting_on_ground(s, self.params),
-        )
+        acc, thrust, resting = plant.snapshot_terms(s, self.params, self.effects.force_effects)
+        f_ned = (acc[0], acc[1], acc[2] - self.params.gravity_m_s2)  # specific force = acceleration - gravity
+        # positional (field order: pos, vel, acc, q, omega, specific force, thrust, rotors,
+        # on_ground): building it by keyword costs more, once per tick
+        return VehicleState(s.pos_ned_m, s.vel_ned_m_s, acc, s.q_wxyz, s.omega_frd_rad_s,
+                            frames.quat_rotate_inv(s.q_wxyz, f_ned), thrust, s.rotor_rad_s, resting)
 
     # -- YAML ---------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:

@@ -29,40 +29,47 @@ class PlantState(NamedTuple):
 GROUND_Z_NED_M = 0.0
 
 
-def _deriv(s: list[float], wc: tuple[float, float, float, float], p: QuadParams,
-           effects: tuple[Effect, ...] = ()) -> list[float]:
+def _deriv(s: tuple[float, ...], wc: tuple[float, float, float, float], c: tuple,
+           effects: tuple[Effect, ...] = ()) -> tuple[float, ...]:
+    """The state derivative; c: QuadParams.rigid_body_terms (computed once per params)."""
     x, y, z, vx, vy, vz, qw, qx, qy, qz, wp, wq, wr, w1, w2, w3, w4 = s
+    b, bl, mass, grav, ixx, iyy, izz, izz_iyy, ixx_izz, iyy_ixx, d, inv_tau = c
     s1, s2, s3, s4 = w1 * w1, w2 * w2, w3 * w3, w4 * w4
-    b = p.thrust_coeff_n_s2
-    bl = b * p.arm_length_m
-    a_t = b * (s1 + s2 + s3 + s4) / p.mass_kg
+    a_t = b * (s1 + s2 + s3 + s4) / mass
     ex = ey = ez = 0.0
     if effects:  # hidden physical effects (models/effects.py); none in the plain plant
         ctx = EffectContext((x, y, z), (vx, vy, vz), (qw, qx, qy, qz), a_t)
         scale, (ex, ey, ez) = apply_forces(effects, ctx)
         a_t *= scale
-    # R(q) (0, 0, -a_t): minus a_t times the third column of R.
-    ax = -a_t * 2.0 * (qx * qz + qw * qy) + ex
-    ay = -a_t * 2.0 * (qy * qz - qw * qx) + ey
-    az = -a_t * (1.0 - 2.0 * (qx * qx + qy * qy)) + p.gravity_m_s2 + ez
-    ixx, iyy, izz = p.ixx_kg_m2, p.iyy_kg_m2, p.izz_kg_m2
-    dp = (bl * (s4 - s2) - (izz - iyy) * wq * wr) / ixx
-    dq = (bl * (s1 - s3) - (ixx - izz) * wr * wp) / iyy
-    dr = (p.drag_coeff_n_m_s2 * (s1 + s3 - s2 - s4) - (iyy - ixx) * wp * wq) / izz
-    tau = p.motor_time_constant_s
-    if tau > 0.0:
-        k = 1.0 / tau
-        dm = ((wc[0] - w1) * k, (wc[1] - w2) * k, (wc[2] - w3) * k, (wc[3] - w4) * k)
+    if inv_tau is not None:
+        c1, c2, c3, c4 = wc
+        dm1, dm2, dm3, dm4 = (c1 - w1) * inv_tau, (c2 - w2) * inv_tau, (c3 - w3) * inv_tau, (c4 - w4) * inv_tau
     else:
-        dm = (0.0, 0.0, 0.0, 0.0)
-    return [
-        vx, vy, vz, ax, ay, az,
+        dm1 = dm2 = dm3 = dm4 = 0.0
+    return (
+        vx, vy, vz,
+        # R(q) (0, 0, -a_t): minus a_t times the third column of R.
+        -a_t * 2.0 * (qx * qz + qw * qy) + ex,
+        -a_t * 2.0 * (qy * qz - qw * qx) + ey,
+        -a_t * (1.0 - 2.0 * (qx * qx + qy * qy)) + grav + ez,
         0.5 * (-qx * wp - qy * wq - qz * wr),
         0.5 * (qw * wp + qy * wr - qz * wq),
         0.5 * (qw * wq - qx * wr + qz * wp),
         0.5 * (qw * wr + qx * wq - qy * wp),
-        dp, dq, dr, dm[0], dm[1], dm[2], dm[3],
-    ]
+        (bl * (s4 - s2) - izz_iyy * wq * wr) / ixx,
+        (bl * (s1 - s3) - ixx_izz * wr * wp) / iyy,
+        (d * (s1 + s3 - s2 - s4) - iyy_ixx * wp * wq) / izz,
+        dm1, dm2, dm3, dm4,
+    )
+
+
+def _stage(s: tuple[float, ...], k: tuple[float, ...], h: float) -> tuple[float, ...]:
+    """s + h k, per component (written out: a comprehension over zip costs twice as much)."""
+    x, y, z, vx, vy, vz, qw, qx, qy, qz, wp, wq, wr, w1, w2, w3, w4 = s
+    dx, dy, dz, dvx, dvy, dvz, dqw, dqx, dqy, dqz, dwp, dwq, dwr, dw1, dw2, dw3, dw4 = k
+    return (x + h * dx, y + h * dy, z + h * dz, vx + h * dvx, vy + h * dvy, vz + h * dvz,
+            qw + h * dqw, qx + h * dqx, qy + h * dqy, qz + h * dqz, wp + h * dwp, wq + h * dwq, wr + h * dwr,
+            w1 + h * dw1, w2 + h * dw2, w3 + h * dw3, w4 + h * dw4)
 
 
 def clip_rotor_command(cmd: tuple[float, ...], p: QuadParams) -> tuple[float, float, float, float]:
@@ -80,14 +87,15 @@ def step(state: PlantState, motor_cmd_rad_s: tuple[float, ...], p: QuadParams, d
 
     `effects`: force effects (drag, wind, ground effect, ...) acting inside the derivative."""
     wc = clip_rotor_command(motor_cmd_rad_s, p)
-    s0 = [*state.pos_ned_m, *state.vel_ned_m_s, *state.q_wxyz, *state.omega_frd_rad_s, *state.rotor_rad_s]
-    if p.motor_time_constant_s <= 0.0:
-        s0[13:17] = wc
+    c = p.rigid_body_terms
+    s0 = (*state.pos_ned_m, *state.vel_ned_m_s, *state.q_wxyz, *state.omega_frd_rad_s, *state.rotor_rad_s)
+    if c[-1] is None:  # no motor lag: the rotors are at their command
+        s0 = s0[:13] + wc
     h2 = 0.5 * dt
-    k1 = _deriv(s0, wc, p, effects)
-    k2 = _deriv([a + h2 * b for a, b in zip(s0, k1)], wc, p, effects)
-    k3 = _deriv([a + h2 * b for a, b in zip(s0, k2)], wc, p, effects)
-    k4 = _deriv([a + dt * b for a, b in zip(s0, k3)], wc, p, effects)
+    k1 = _deriv(s0, wc, c, effects)
+    k2 = _deriv(_stage(s0, k1, h2), wc, c, effects)
+    k3 = _deriv(_stage(s0, k2, h2), wc, c, effects)
+    k4 = _deriv(_stage(s0, k3, dt), wc, c, effects)
     h6 = dt / 6.0
     s = [a + h6 * (b1 + 2.0 * (b2 + b3) + b4) for a, b1, b2, b3, b4 in zip(s0, k1, k2, k3, k4)]
     qn = math.sqrt(s[6] * s[6] + s[7] * s[7] + s[8] * s[8] + s[9] * s[9])
@@ -101,14 +109,16 @@ def step(state: PlantState, motor_cmd_rad_s: tuple[float, ...], p: QuadParams, d
 
 def thrust_n(state: PlantState, p: QuadParams) -> float:
     """Collective rotor thrust (out of ground effect)."""
-    return p.thrust_coeff_n_s2 * sum(w * w for w in state.rotor_rad_s)
+    return p.thrust_coeff_n_s2 * sum([w * w for w in state.rotor_rad_s])  # a list: cheaper than a generator
 
 
-def resting_on_ground(state: PlantState, p: QuadParams) -> bool:
-    """At the ground plane with thrust that cannot lift the vehicle (ground pushes back)."""
+def resting_on_ground(state: PlantState, p: QuadParams, thrust: float | None = None) -> bool:
+    """At the ground plane with thrust that cannot lift the vehicle (ground pushes back).
+
+    thrust: thrust_n(state, p), when the caller has it already."""
     if state.pos_ned_m[2] < GROUND_Z_NED_M or state.vel_ned_m_s[2] < 0.0:
         return False
-    return thrust_n(state, p) <= p.mass_kg * p.gravity_m_s2
+    return (thrust_n(state, p) if thrust is None else thrust) <= p.weight_n
 
 
 def _ground_contact(s: PlantState, p: QuadParams) -> PlantState:
@@ -118,7 +128,7 @@ def _ground_contact(s: PlantState, p: QuadParams) -> PlantState:
     thrust it keeps only upward vertical velocity, so it can take off.
     """
     x, y, _ = s.pos_ned_m
-    if thrust_n(s, p) <= p.mass_kg * p.gravity_m_s2:
+    if thrust_n(s, p) <= p.weight_n:
         level = frames.quat_from_euler(0.0, 0.0, frames.euler_from_quat(s.q_wxyz)[2])
         return PlantState((x, y, GROUND_Z_NED_M), (0.0, 0.0, 0.0), level, (0.0, 0.0, 0.0), s.rotor_rad_s)
     vx, vy, vz = s.vel_ned_m_s
@@ -129,6 +139,19 @@ def acceleration_ned(state: PlantState, p: QuadParams, effects: tuple[Effect, ..
     """Kinematic acceleration [m/s²] at this state (zero while resting on the ground)."""
     if resting_on_ground(state, p):
         return (0.0, 0.0, 0.0)
-    s = [*state.pos_ned_m, *state.vel_ned_m_s, *state.q_wxyz, *state.omega_frd_rad_s, *state.rotor_rad_s]
-    d = _deriv(s, state.rotor_rad_s, p, effects)
+    return _free_acceleration_ned(state, p, effects)
+
+
+def _free_acceleration_ned(state: PlantState, p: QuadParams, effects: tuple[Effect, ...]) -> tuple[float, float, float]:
+    s = (*state.pos_ned_m, *state.vel_ned_m_s, *state.q_wxyz, *state.omega_frd_rad_s, *state.rotor_rad_s)
+    d = _deriv(s, state.rotor_rad_s, p.rigid_body_terms, effects)
     return (d[3], d[4], d[5])
+
+
+def snapshot_terms(state: PlantState, p: QuadParams,
+                   effects: tuple[Effect, ...] = ()) -> tuple[tuple[float, float, float], float, bool]:
+    """(acceleration_ned, thrust_n, resting_on_ground) of one state, each computed once: what a
+    vehicle's per-tick snapshot reads."""
+    thrust = thrust_n(state, p)
+    resting = resting_on_ground(state, p, thrust)
+    return ((0.0, 0.0, 0.0) if resting else _free_acceleration_ned(state, p, effects)), thrust, resting

@@ -6,6 +6,7 @@ seen from above, 2 and 4 clockwise.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, fields
 
@@ -43,14 +44,37 @@ class QuadParams:
         if self.motor_time_constant_s < 0.0:
             raise ValueError("QuadParams.motor_time_constant_s must be >= 0")
 
-    @property
+    # Derived values are cached per instance (the fields are frozen): the plant, mixer and
+    # controllers read them every tick. functools.cached_property stores into the instance
+    # __dict__, which a frozen dataclass allows; eq, hash, repr and replace use the fields only.
+    @functools.cached_property
     def thrust_max_n(self) -> float:
         """Collective thrust with every rotor at full speed."""
         return 4.0 * self.thrust_coeff_n_s2 * self.rotor_speed_max_rad_s**2
 
-    @property
+    @functools.cached_property
+    def weight_n(self) -> float:
+        return self.mass_kg * self.gravity_m_s2
+
+    @functools.cached_property
     def hover_thrust_norm(self) -> float:
         return self.mass_kg * self.gravity_m_s2 / self.thrust_max_n
+
+    @functools.cached_property
+    def rigid_body_terms(self) -> tuple:
+        """The plant derivative's constants: (b, b l, m, g, Ixx, Iyy, Izz, Izz - Iyy, Ixx - Izz,
+        Iyy - Ixx, d, 1/τ_motor or None without motor lag)."""
+        b, ixx, iyy, izz = self.thrust_coeff_n_s2, self.ixx_kg_m2, self.iyy_kg_m2, self.izz_kg_m2
+        tau = self.motor_time_constant_s
+        return (b, b * self.arm_length_m, self.mass_kg, self.gravity_m_s2, ixx, iyy, izz, izz - iyy, ixx - izz,
+                iyy - ixx, self.drag_coeff_n_m_s2, 1.0 / tau if tau > 0.0 else None)
+
+    @functools.cached_property
+    def mixer_terms(self) -> tuple:
+        """The mixer's constants: (Ω_min², Ω_max², 4 b, 2 b l, 4 d)."""
+        b = self.thrust_coeff_n_s2
+        return (self.rotor_speed_min_rad_s**2, self.rotor_speed_max_rad_s**2, 4.0 * b,
+                2.0 * (b * self.arm_length_m), 4.0 * self.drag_coeff_n_m_s2)
 
     @property
     def hover_rotor_speed_rad_s(self) -> float:
