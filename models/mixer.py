@@ -24,12 +24,18 @@ def mix(rotor_sq: tuple[float, float, float, float], p: QuadParams) -> tuple[flo
 
 def _fit_scale(base: tuple[float, ...], part: tuple[float, ...], lo: float, hi: float) -> float:
     """Largest k in [0, 1] with lo <= base_i + k part_i <= hi for every rotor."""
+    # min/max spelled out (min(a, b) is `b if b < a else a`, max(a, b) is `b if b > a else a`,
+    # NaN and ±0 alike): this runs twice per tick
     k = 1.0
     for b_i, d in zip(base, part):
         if d > 0.0 and b_i + d > hi:
-            k = min(k, max(0.0, (hi - b_i) / d))
+            m = (hi - b_i) / d
+            m = m if m > 0.0 else 0.0
+            k = m if m < k else k
         elif d < 0.0 and b_i + d < lo:
-            k = min(k, max(0.0, (lo - b_i) / d))
+            m = (lo - b_i) / d
+            m = m if m > 0.0 else 0.0
+            k = m if m < k else k
     return k
 
 
@@ -41,19 +47,27 @@ def allocate(thrust_n: float, roll_nm: float, pitch_nm: float, yaw_nm: float,
     collective thrust is shifted only if roll/pitch cannot fit around it at all), then
     collective thrust, and yaw is given up first: it is scaled down while thrust is kept.
     """
-    lo, hi = p.rotor_speed_min_rad_s**2, p.rotor_speed_max_rad_s**2
-    b, bl, d = p.thrust_coeff_n_s2, p.thrust_coeff_n_s2 * p.arm_length_m, p.drag_coeff_n_m_s2
-    t = min(max(thrust_n / (4.0 * b), lo), hi)
-    r, q = roll_nm / (2.0 * bl), pitch_nm / (2.0 * bl)
+    # (Ω_min², Ω_max², 4 b, 2 b l, 4 d), computed once per params; min(max(v, a), b) below
+    # is written as conditionals, as in _fit_scale
+    lo, hi, b4, bl2, d4 = p.mixer_terms
+    t = thrust_n / b4
+    t = lo if lo > t else t
+    t = hi if hi < t else t
+    r, q = roll_nm / bl2, pitch_nm / bl2
     rp = (q, -r, -q, r)
     # Roll/pitch span; if it does not fit around t, move t (thrust) inside the band first.
     span_hi, span_lo = max(rp), min(rp)
     if span_hi - span_lo <= hi - lo:
-        t = min(max(t, lo - span_lo), hi - span_hi)
-    base = (t, t, t, t)
-    k = _fit_scale(base, rp, lo, hi)
-    base = tuple(t + k * x for x in rp)
-    y = yaw_nm / (4.0 * d)
+        a, b = lo - span_lo, hi - span_hi
+        t = a if a > t else t
+        t = b if b < t else t
+    k = _fit_scale((t, t, t, t), rp, lo, hi)
+    p1, p2, p3, p4 = rp
+    base = (t + k * p1, t + k * p2, t + k * p3, t + k * p4)
+    y = yaw_nm / d4
     ky = _fit_scale(base, (y, -y, y, -y), lo, hi)
-    s = (base[0] + ky * y, base[1] - ky * y, base[2] + ky * y, base[3] - ky * y)
-    return tuple(math.sqrt(min(max(v, lo), hi)) for v in s)  # type: ignore[return-value]
+    out = []
+    for v in (base[0] + ky * y, base[1] - ky * y, base[2] + ky * y, base[3] - ky * y):
+        v = lo if lo > v else v
+        out.append(math.sqrt(hi if hi < v else v))
+    return tuple(out)  # type: ignore[return-value]

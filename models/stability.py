@@ -66,7 +66,12 @@ class StabilityController:
                dt: float, landed: bool = False) -> tuple[float, float, float, float]:
         """Returns (T [N], L, M, N [N m]). Landed: the legs hold the attitude, loops idle."""
         p, g = self.p, self.g
-        thrust = min(max(cmd.thrust_norm, 0.0), 1.0) * p.thrust_max_n if cmd.thrust_norm == cmd.thrust_norm else 0.0
+        u = cmd.thrust_norm
+        if u == u:  # min(max(u, 0.0), 1.0) spelled out: the same result without two builtin calls
+            u = 0.0 if 0.0 > u else u
+            thrust = (1.0 if 1.0 < u else u) * p.thrust_max_n
+        else:
+            thrust = 0.0
         if landed:
             self.reset()
             return (thrust, 0.0, 0.0, 0.0)
