@@ -72,6 +72,30 @@ def _stage(s: tuple[float, ...], k: tuple[float, ...], h: float) -> tuple[float,
             w1 + h * dw1, w2 + h * dw2, w3 + h * dw3, w4 + h * dw4)
 
 
+def _rk4_sum(s0: tuple[float, ...], k1: tuple[float, ...], k2: tuple[float, ...], k3: tuple[float, ...],
+             k4: tuple[float, ...], h6: float) -> tuple[float, ...]:
+    """s0 + h/6 (k1 + 2 (k2 + k3) + k4), per component (written out, as _stage)."""
+    return (
+        s0[0] + h6 * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0]),
+        s0[1] + h6 * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1]),
+        s0[2] + h6 * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2]),
+        s0[3] + h6 * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3]),
+        s0[4] + h6 * (k1[4] + 2.0 * (k2[4] + k3[4]) + k4[4]),
+        s0[5] + h6 * (k1[5] + 2.0 * (k2[5] + k3[5]) + k4[5]),
+        s0[6] + h6 * (k1[6] + 2.0 * (k2[6] + k3[6]) + k4[6]),
+        s0[7] + h6 * (k1[7] + 2.0 * (k2[7] + k3[7]) + k4[7]),
+        s0[8] + h6 * (k1[8] + 2.0 * (k2[8] + k3[8]) + k4[8]),
+        s0[9] + h6 * (k1[9] + 2.0 * (k2[9] + k3[9]) + k4[9]),
+        s0[10] + h6 * (k1[10] + 2.0 * (k2[10] + k3[10]) + k4[10]),
+        s0[11] + h6 * (k1[11] + 2.0 * (k2[11] + k3[11]) + k4[11]),
+        s0[12] + h6 * (k1[12] + 2.0 * (k2[12] + k3[12]) + k4[12]),
+        s0[13] + h6 * (k1[13] + 2.0 * (k2[13] + k3[13]) + k4[13]),
+        s0[14] + h6 * (k1[14] + 2.0 * (k2[14] + k3[14]) + k4[14]),
+        s0[15] + h6 * (k1[15] + 2.0 * (k2[15] + k3[15]) + k4[15]),
+        s0[16] + h6 * (k1[16] + 2.0 * (k2[16] + k3[16]) + k4[16]),
+    )
+
+
 def clip_rotor_command(cmd: tuple[float, ...], p: QuadParams) -> tuple[float, float, float, float]:
     lo, hi = p.rotor_speed_min_rad_s, p.rotor_speed_max_rad_s
     out = []
@@ -96,13 +120,10 @@ def step(state: PlantState, motor_cmd_rad_s: tuple[float, ...], p: QuadParams, d
     k2 = _deriv(_stage(s0, k1, h2), wc, c, effects)
     k3 = _deriv(_stage(s0, k2, h2), wc, c, effects)
     k4 = _deriv(_stage(s0, k3, dt), wc, c, effects)
-    h6 = dt / 6.0
-    s = [a + h6 * (b1 + 2.0 * (b2 + b3) + b4) for a, b1, b2, b3, b4 in zip(s0, k1, k2, k3, k4)]
-    qn = math.sqrt(s[6] * s[6] + s[7] * s[7] + s[8] * s[8] + s[9] * s[9])
-    q = (s[6] / qn, s[7] / qn, s[8] / qn, s[9] / qn)
-    new = PlantState((s[0], s[1], s[2]), (s[3], s[4], s[5]), q, (s[10], s[11], s[12]),
-                     (s[13], s[14], s[15], s[16]))
-    if s[2] >= GROUND_Z_NED_M:
+    x, y, z, vx, vy, vz, qw, qx, qy, qz, wp, wq, wr, w1, w2, w3, w4 = _rk4_sum(s0, k1, k2, k3, k4, dt / 6.0)
+    qn = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    new = PlantState((x, y, z), (vx, vy, vz), (qw / qn, qx / qn, qy / qn, qz / qn), (wp, wq, wr), (w1, w2, w3, w4))
+    if z >= GROUND_Z_NED_M:
         new = _ground_contact(new, p)
     return new
 
