@@ -13,7 +13,11 @@ from pymavlink import mavutil
 import sitl_scripts
 from sitl.statustext import join_chunks
 
-# re-recorded when every telemetry stream got phase 0 (#14: the messages due on a tick are built back
+# re-recorded when the battery monitor started sampling at 10 Hz (#14; AP_BattMonitor reads at 10 Hz):
+# consumed mAh integrates the current sampled every 0.1 s, so BATTERY_STATUS and SYS_STATUS differ in
+# the last digits of consumed charge and voltage, and battery_failsafe's low-battery warning comes at
+# 4.8 s instead of 4.9 s (the climb's current held over each 0.1 s); every other STATUSTEXT is the same.
+# Before that, re-recorded when every telemetry stream got phase 0 (#14: the messages due on a tick are built back
 # to back, 12 % faster lockstep): each message keeps its rate, only its tick within the interval moved
 # (ATTITUDE at ticks 0, 8, 16, ... instead of 6, 14, ...); the vehicle's flight is the same (the
 # STATUSTEXTs and their times were compared equal).
@@ -34,18 +38,18 @@ from sitl.statustext import join_chunks
 # RC-loss scenarios fail the receiver (SIM_RC_FAIL) instead of relying on there being none.
 # The flights are the ones recorded on c222ca6 before the refactor (the same STATUSTEXTs).
 HASHES = {
-    "guided_goto_land": "b27fe5ff28bed618b90bd111d5a2af21bb7ddbdb1348709824a8522d45b57c45",
-    "auto_mission": "79224ff3b2a3d92fb1966581c06ca50eabf3552b5a2268ed2ab6d9294da42c1a",
-    "rtl_phases": "423a4aa3680f2422c0deb4dcb55f140b6efa240360ef7a43415c5539f3337e0b",
-    "stick_modes": "626165955a20b2cd3023fc7ff772ac7998a908ed195911f353f4af5fc2989dc0",
-    "rc_failsafe": "5c2b9422d39aff926dc9361444f29dbf38434f7044606b037cad6803653638c6",
-    "rc_receiver_fallback": "479bf0109487134f029511114e9d907e43b2de25dc7ab4da6a6c67898747ad22",
-    "gcs_failsafe": "076f0a7fd793ad8af08882925d309dcbc512a76e5ea22e98e65624e09595327c",
-    "battery_failsafe": "54166687bf9355e2158ab35baac4f0a0a34ebf3269b65d17c61c7670ca286214",
-    "nogps_attitude": "d461b78f09dea7a5c6a20bfb8843372e04712a5ac113f6b262004e228272dd7d",
-    "px4_offboard": "62b0107eda7ad665f1d50606a900651788c932d7b86e81363a16f0aa1520dd21",
-    "px4_takeoff_mission_rtl": "59c08b3bf12e62a9b2591eee0f989a70249a1845358d19d5716fe2ff5ab3c929",
-    "px4_sticks": "d9d004a257da6cb2d79fa022260de7817fd43ff82e52e39ef9175a449098229c",
+    "guided_goto_land": "c13c2d62eee34db706e26750c98bb76bb742f10d62ca3a7a038b978129148aa2",
+    "auto_mission": "74f3a3d381d685837e5dc7b2f53369284c2678d71b87501a5a1909042f177033",
+    "rtl_phases": "04d5b84492f33ab2228f92c53d21f54ce8dae52b9ca28d24f562c78c0188d452",
+    "stick_modes": "b17891956f002fbd6ae0039b08ade70ba3088d5edcdc08d3c163aa2dadecdef8",
+    "rc_failsafe": "e9111a49208c9c88637374e4aa7e8c7294144fe41e7c6b750a42efa91d53d4e8",
+    "rc_receiver_fallback": "592f5f43ed4a9f6cdd7bcca72cff1eddee347d771198d43b0c35eea8ec59b964",
+    "gcs_failsafe": "5e8206098fbce790083b5c9e4647784de19cb589020ad53ccf89985a59705de9",
+    "battery_failsafe": "13c1727cf46f15bd0b6372264d1ffc2c2854105dc8948c1b56447b9300a17d4f",
+    "nogps_attitude": "4eb2863709f2475a59f5dce0a42c1de717d4a7930a3643a9ea9038456ccc1958",
+    "px4_offboard": "968baf935f40be80461eae92182b250483228d0b59bbee25f867818b113ccd0c",
+    "px4_takeoff_mission_rtl": "36ebf7490574da779933aa296142e3e54ca4568a0923bbbd6592705c6565e8ef",
+    "px4_sticks": "849e339bbfd9de70c3f801b09cc17412def283421e1e40ec3806b3cd411fb26f",
 }
 
 # what each scenario must show, in order, among the vehicle's STATUSTEXTs; and whether it
