@@ -744,10 +744,10 @@ RULES: list[Rule] = [
                                                                       "--seeds 1"),), check=check_bench_json),
     Rule(r"\.venv/bin/python tools/bench_discrepancy\.py", "help"),
     Rule(r"\.venv/bin/python tools/bench_batch\.py", "run", subs=(("bench_batch.py", "bench_batch.py --fits 2 "
-                                                                   "--duration-s 6 --gp-n-max 20 --noop 10"),),
+                                                                   "--duration-s 6 --gp-n-max 20 --noop 10 --warmup-s 0"),),
          check=check_bench_json),
     Rule(r"\.venv/bin/python tools/bench_swarm\.py", "run", subs=(("bench_swarm.py", "bench_swarm.py --seconds 0.5 "
-                                                                  "--counts 1 2"),), check=check_bench_json),
+                                                                  "--counts 1 2 --warmup-s 0"),), check=check_bench_json),
     # swarms and formations
     Rule(r"mavquad sitl --count 3", "serve"),
     Rule(r"mavquad sitl --swarm swarm\.yaml --contact-radius 1\.0", "serve"),

@@ -28,6 +28,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from bench_warmup import DEFAULT_S as DEFAULT_WARMUP_S, warm_up  # noqa: E402
+
 
 def noop(i: int) -> int:
     return i
@@ -63,7 +65,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--gp-n-max", type=int, default=150, help="GP training rows per subsystem (fit cost)")
     ap.add_argument("--duration-s", type=float, default=30.0, help="each synthetic flight's length")
     ap.add_argument("--noop", type=int, default=200, help="empty tasks for the per-task overhead")
+    ap.add_argument("--warmup-s", type=float, default=DEFAULT_WARMUP_S,
+                    help="spin the CPU this long first [s]: an idle core runs 30-50 %% slower "
+                    "for its first 5-10 s of load (tools/bench_warmup.py)")
     args = ap.parse_args(argv)
+    warm_up(args.warmup_s, cores=args.workers)  # both cores at their clock before the serial run
 
     import distributed
 

@@ -1,7 +1,8 @@
 """Emulator benchmark: lockstep speed, real-time tick jitter under a flood, command latency.
 
 1. Lockstep speedup at 400 Hz, hovering, full default telemetry pushed to one UDP peer:
-   simulated seconds per wall second (floor 20x, goal 100x = ArduPilot autotest speed).
+   simulated seconds per wall second (goals: hybrid 100x = ArduPilot autotest speed, physics 60x),
+   the best of --repeats runs interleaved with the anchor's.
    Anchor, same run: the bare model + position controller stepping with no emulator around
    it; `emulator_vs_bare` is the ratio (the cost of link, vehicle logic and telemetry).
 2. Real-time tick jitter at 400 Hz while another process floods the vehicle's port with
@@ -46,6 +47,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+
+from bench_warmup import DEFAULT_S as DEFAULT_WARMUP_S, warm_up  # noqa: E402
 
 from models.loader import DATA_DIR, load_model  # noqa: E402
 from models.position import PositionController, PositionTarget  # noqa: E402
@@ -310,6 +313,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--lockstep-seconds", type=float, default=30.0, help="simulated seconds of the lockstep run")
     ap.add_argument("--flood-rate", type=float, default=5000.0, help="flood packets per second")
     ap.add_argument("--trials", type=int, default=10, help="latency trials")
+    ap.add_argument("--repeats", type=int, default=5, help="lockstep and bare runs (interleaved; best of each)")
     ap.add_argument("--start-trials", type=int, default=5, help="process starts timed per model")
     ap.add_argument("--vehicles", default="1,10,50", help="N-vehicle counts, comma separated ('' = skip)")
     ap.add_argument("--vehicle-seconds", type=float, default=2.0, help="simulated seconds of each N-vehicle run")
@@ -319,15 +323,25 @@ def main(argv: list[str] | None = None) -> int:
                     help="also measure jitter with SCHED_FIFO priority N (Linux, needs CAP_SYS_NICE)")
     ap.add_argument("--model", action="append", default=[], metavar="PATH",
                     help="also bench this model file (repeatable)")
+    ap.add_argument("--warmup-s", type=float, default=DEFAULT_WARMUP_S,
+                    help="spin the CPU this long first [s]: an idle core runs 30-50 %% slower "
+                    "for its first 5-10 s of load (tools/bench_warmup.py)")
     a = ap.parse_args(argv)
+    warm_up(a.warmup_s)
     out: dict = {"rate_hz": RATE_HZ, "cpus": os.cpu_count(), "loadavg_before": list(os.getloadavg()), "models": {}}
     todo = models()
     todo.update({Path(p).stem: Path(p) for p in a.model})
     counts = [int(x) for x in a.vehicles.split(",") if x.strip()]
     for name, path in todo.items():
         print(f"[{name}] lockstep ...", file=sys.stderr)
-        bare = bare_speed(path, 10.0)
-        ls = lockstep_speed(path, a.lockstep_seconds)
+        # interleaved repeats, best of each: this VM's speed drifts by tens of per cent between
+        # runs a second apart, and the ratio must compare the two under the same conditions
+        bares, lss = [], []
+        for _ in range(a.repeats):
+            bares.append(bare_speed(path, 10.0))
+            lss.append(lockstep_speed(path, a.lockstep_seconds / a.repeats))
+        bare = max(bares, key=lambda r: r["speedup"])
+        ls = {**max(lss, key=lambda r: r["speedup"]), "speedup_runs": [r["speedup"] for r in lss]}
         r = out["models"][name] = {"lockstep": {**ls, "bare_model_speedup": bare["speedup"],
                                                 "bare_model_cpu_speedup": bare["cpu_speedup"],
                                                 "emulator_vs_bare": ls["speedup"] / bare["speedup"],

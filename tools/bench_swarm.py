@@ -28,6 +28,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+
+from bench_warmup import DEFAULT_S as DEFAULT_WARMUP_S, warm_up  # noqa: E402
 sys.path.insert(0, str(ROOT / "tools"))
 
 from bench_sitl import hover, models  # noqa: E402
@@ -66,7 +68,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--counts", type=int, nargs="+", default=[1, 5, 10, 20], help="swarm sizes")
     ap.add_argument("--rate", type=float, default=400.0, help="physics rate [Hz]")
     ap.add_argument("--model", action="append", default=[], metavar="PATH", help="model(s) (default: bundled)")
+    ap.add_argument("--warmup-s", type=float, default=DEFAULT_WARMUP_S,
+                    help="spin the CPU this long first [s]: an idle core runs 30-50 %% slower "
+                    "for its first 5-10 s of load (tools/bench_warmup.py)")
     a = ap.parse_args(argv)
+    warm_up(a.warmup_s)
     ms = {Path(p).stem: Path(p) for p in a.model} or models()
     rows = []
     print(f"{'model':<18}{'N':>4}{'sim s / wall s':>16}{'vehicle-ticks/s':>17}{'sim s / CPU s':>15}"
