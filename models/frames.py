@@ -72,19 +72,8 @@ def quat_rotate(q: Quat, v: Vec3) -> Vec3:
 
 def quat_rotate_inv(q: Quat, v: Vec3) -> Vec3:
     """Rotate v by q*: world -> body for an attitude quaternion."""
-    # quat_rotate of the conjugate (w, -x, -y, -z), written out: the same operations without
-    # building the conjugate and calling again (the models call this every tick)
     w, x, y, z = q
-    x, y, z = -x, -y, -z
-    vx, vy, vz = v
-    tx = 2.0 * (y * vz - z * vy)
-    ty = 2.0 * (z * vx - x * vz)
-    tz = 2.0 * (x * vy - y * vx)
-    return (
-        vx + w * tx + (y * tz - z * ty),
-        vy + w * ty + (z * tx - x * tz),
-        vz + w * tz + (x * ty - y * tx),
-    )
+    return quat_rotate((w, -x, -y, -z), v)
 
 
 def quat_from_axis_angle(axis: Vec3, angle_rad: float) -> Quat:
