@@ -156,6 +156,8 @@ class Emulator:
             self._log(data)
 
     def _log(self, data: bytes) -> None:
+        if self.log is None:  # a write failed earlier in this tick: logging has stopped (said once)
+            return
         try:
             self.log.write(self.clock.time_us, data)
         except OSError as e:  # disk full, file gone: say so loudly, stop logging, keep flying
@@ -402,8 +404,8 @@ class Emulator:
             if not names:
                 v.param_queue.pop(0)
         peers = self.link.peers
-        if v.mode_changed or tick == 1:  # clients (MAVSDK) watch the heartbeat for mode changes: tell them now;
-            v.mode_changed = False  # and on the first tick, as an autopilot does at boot (its 1 Hz slot is 1 s away)
+        if v.mode_changed:  # clients (MAVSDK) watch the heartbeat for mode changes: tell them now
+            v.mode_changed = False  # (the first tick sends every stream, the HEARTBEAT included: telemetry.py)
             self._send_bytes(self.packer.pack(self.build("HEARTBEAT")), peers)
         if self.log is not None:
             peers = peers + [LOG_PEER]

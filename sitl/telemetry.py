@@ -2,9 +2,10 @@
 
 Every peer starts from the default rates (parameters SR_<KEY>_HZ). SET_MESSAGE_INTERVAL and
 REQUEST_DATA_STREAM change only the asking peer's table, so one GCS asking for 4 Hz never
-slows another's 50 Hz. A message of interval n ticks is due when tick % n == 0 for every
-peer and every message, so a message built once serves all peers due on that tick, and the
-messages due together are built back to back: measured 12 % faster lockstep (hybrid, full
+slows another's 50 Hz. A message of interval n ticks is due when tick % n == 1 % n for every
+peer and every message: the first tick (1) sends every stream once, as an autopilot announces
+itself at boot (a 0.2 Hz HOME_POSITION would otherwise first come 5 s in); a message built once
+serves all peers due on that tick, and the messages due together are built back to back: measured 12 % faster lockstep (hybrid, full
 telemetry) than spreading them over ticks, because the telemetry code stays warm between
 messages; the busiest tick (every stream at once) costs ~0.15 ms of the 2.5 ms at 400 Hz.
 
@@ -67,7 +68,7 @@ class _Entry:
 class Scheduler:
     def __init__(self, rate_hz: float, default_hz: dict[str, float]):
         self.rate_hz = rate_hz
-        self._phase = {n: 0 for n in STREAM_NAMES}
+        self._phase = {n: 1 for n in STREAM_NAMES}
         self.default_hz = dict(default_hz)
         self._tables: dict[tuple, dict[str, _Entry]] = {}
         self._custom: dict[tuple, set[str]] = {}  # entries a peer set itself (defaults don't touch)

@@ -13,7 +13,9 @@ from pymavlink import mavutil
 import sitl_scripts
 from sitl.statustext import join_chunks
 
-# re-recorded when the battery monitor started sampling at 10 Hz (#14; AP_BattMonitor reads at 10 Hz):
+# re-recorded when the telemetry phase became 1 (tick 1 sends every stream once, as at boot; phase 0
+# had put the first 0.2 Hz HOME_POSITION 5 s in): every message moved one tick earlier in its interval.
+# Before that, re-recorded when the battery monitor started sampling at 10 Hz (#14; AP_BattMonitor reads at 10 Hz):
 # consumed mAh integrates the current sampled every 0.1 s, so BATTERY_STATUS and SYS_STATUS differ in
 # the last digits of consumed charge and voltage, and battery_failsafe's low-battery warning comes at
 # 4.8 s instead of 4.9 s (the climb's current held over each 0.1 s); every other STATUSTEXT is the same.
@@ -38,18 +40,18 @@ from sitl.statustext import join_chunks
 # RC-loss scenarios fail the receiver (SIM_RC_FAIL) instead of relying on there being none.
 # The flights are the ones recorded on c222ca6 before the refactor (the same STATUSTEXTs).
 HASHES = {
-    "guided_goto_land": "c13c2d62eee34db706e26750c98bb76bb742f10d62ca3a7a038b978129148aa2",
-    "auto_mission": "74f3a3d381d685837e5dc7b2f53369284c2678d71b87501a5a1909042f177033",
-    "rtl_phases": "04d5b84492f33ab2228f92c53d21f54ce8dae52b9ca28d24f562c78c0188d452",
-    "stick_modes": "b17891956f002fbd6ae0039b08ade70ba3088d5edcdc08d3c163aa2dadecdef8",
-    "rc_failsafe": "e9111a49208c9c88637374e4aa7e8c7294144fe41e7c6b750a42efa91d53d4e8",
-    "rc_receiver_fallback": "592f5f43ed4a9f6cdd7bcca72cff1eddee347d771198d43b0c35eea8ec59b964",
-    "gcs_failsafe": "5e8206098fbce790083b5c9e4647784de19cb589020ad53ccf89985a59705de9",
-    "battery_failsafe": "13c1727cf46f15bd0b6372264d1ffc2c2854105dc8948c1b56447b9300a17d4f",
-    "nogps_attitude": "4eb2863709f2475a59f5dce0a42c1de717d4a7930a3643a9ea9038456ccc1958",
-    "px4_offboard": "968baf935f40be80461eae92182b250483228d0b59bbee25f867818b113ccd0c",
-    "px4_takeoff_mission_rtl": "36ebf7490574da779933aa296142e3e54ca4568a0923bbbd6592705c6565e8ef",
-    "px4_sticks": "849e339bbfd9de70c3f801b09cc17412def283421e1e40ec3806b3cd411fb26f",
+    "guided_goto_land": "29768deead91b756eadca5b14b0eb468f3af63308b6dce776c8bbe9d248e3c2f",
+    "auto_mission": "29c504fa8f99684c3b8bc2b85d38134c649b6f8a98341659db3e3736b6b45cdf",
+    "rtl_phases": "c3b353a8eff9c5e142e9b880a9657630895161ff6455bd0b1eb477787c780b97",
+    "stick_modes": "052bbe48f23269e5156c1c5a13164411443167da5682e8348eee1f7bb1760201",
+    "rc_failsafe": "754cad2e4072302c168c84d9295f0f675186cf571dc1d2557c3af4ef98fb27b8",
+    "rc_receiver_fallback": "bb476d5d4e8b30b5953aa55f73021be133c17368021cf1336ed8568dbc17c337",
+    "gcs_failsafe": "f0d92469605c01a31036fd928f87e1dbb96f8cc14e6f6a493ae68cec1c9f32da",
+    "battery_failsafe": "5b2167d6eefbe13d5098e14672b23a0e35aa2c7d314192562da674602e8b7988",
+    "nogps_attitude": "29628cffb79b2928d57f47499b867aa2816c019f9e3054e1911e724af371e484",
+    "px4_offboard": "248b7faa6f36a88332ed19cfd492fccee134f17cf3056d91cc3b683489059215",
+    "px4_takeoff_mission_rtl": "3dc0f7fc284ad76003bd02fd931d07f298a581afbd31a139b8c8b86bbaa90af3",
+    "px4_sticks": "dbef1b8a68c6593b8957539084748a6ad6a864d3ae743b5c9106e33b894bd74f",
 }
 
 # what each scenario must show, in order, among the vehicle's STATUSTEXTs; and whether it
