@@ -26,6 +26,7 @@ from pymavlink import mavutil
 from sitl.tlog import TlogWriter
 
 POLL_S = 0.05  # longest the loop sleeps: bounds flush latency and stop latency
+DRAIN_MAX_S = 1.0  # on a stop, how long to keep recording what has already arrived [s]
 
 
 @dataclass
@@ -152,10 +153,23 @@ class Recorder:
                 if status is not None and now >= next_status:
                     status(self.stats)
                     next_status = now + status_interval_s
+            if self._stop.is_set():  # asked to stop (SIGINT / SIGTERM): keep what has already arrived
+                self._drain()
         finally:
             self.stats.elapsed_s = self.clock() - t0
             self.close()
         return self.stats
+
+    def _drain(self) -> None:
+        """Record what the links already hold (a loaded machine may be behind by a few hundred
+        packets), for at most DRAIN_MAX_S: a link that keeps flooding must not block the exit."""
+        end = time.monotonic() + DRAIN_MAX_S
+        while time.monotonic() < end:
+            n = self._pump(self.vehicle, self.gcs)
+            for g in self.gcs:
+                n += self._pump(g, [self.vehicle])
+            if n == 0:
+                return
 
     def _send_heartbeat(self) -> None:
         try:

@@ -115,9 +115,10 @@ def test_sigint_flushes_and_closes(tmp_path):
     try:
         with Stream(dest) as stream:
             time.sleep(0.5)
+            sent_before = len(stream.sent)  # every one of these is in the recorder's socket by now
             proc.send_signal(signal.SIGINT)
             stdout, _ = proc.communicate(timeout=10)
-            sent_before = len(stream.sent)
+            sent_by_exit = len(stream.sent)
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -125,5 +126,6 @@ def test_sigint_flushes_and_closes(tmp_path):
     assert proc.returncode == 0
     summary = json.loads(stdout.strip().splitlines()[-1])
     got = summary["messages"]["ATTITUDE"]
-    assert 0.8 * sent_before <= got <= sent_before
+    # the stop records what had arrived, however far behind a loaded machine left the recorder
+    assert sent_before <= got <= sent_by_exit
     assert len(read_log(out).series["roll_rad"].t_s) == got  # everything counted is on disk
