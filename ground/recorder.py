@@ -144,9 +144,7 @@ class Recorder:
                         time.sleep(POLL_S)
                 else:
                     time.sleep(0.005)  # a link without a selectable fd: poll
-                self._pump(self.vehicle, self.gcs)
-                for g in self.gcs:
-                    self._pump(g, [self.vehicle])
+                self._pump_all()
                 now = self.clock()
                 self.writer.tick(int(now * 1e6))
                 self.stats.elapsed_s = now - t0
@@ -164,12 +162,15 @@ class Recorder:
         """Record what the links already hold (a loaded machine may be behind by a few hundred
         packets), for at most DRAIN_MAX_S: a link that keeps flooding must not block the exit."""
         end = time.monotonic() + DRAIN_MAX_S
-        while time.monotonic() < end:
-            n = self._pump(self.vehicle, self.gcs)
-            for g in self.gcs:
-                n += self._pump(g, [self.vehicle])
-            if n == 0:
-                return
+        while time.monotonic() < end and self._pump_all():
+            pass
+
+    def _pump_all(self) -> int:
+        """One pass over every link: the vehicle to the GCSs, each GCS to the vehicle."""
+        n = self._pump(self.vehicle, self.gcs)
+        for g in self.gcs:
+            n += self._pump(g, [self.vehicle])
+        return n
 
     def _send_heartbeat(self) -> None:
         try:

@@ -265,22 +265,20 @@ class DatagramLink:
         return [Inbound(m, s, c, peer, raw) for m, s, c, raw in self._parser(peer).parse(data)]
 
     def send_bytes(self, data: bytes, peer: Peer | None = None) -> None:
-        if peer is not None:  # the telemetry path: one peer, no loop (~300 calls a simulated second)
-            if peer != SCRIPT_PEER:
-                try:
-                    self._transmit(data, peer)
-                    self.stats.tx_packets += 1
-                except OSError:
-                    self.stats.tx_errors += 1
+        if peer is not None:  # the telemetry path: one peer, no tuple or loop (~300 calls a simulated second)
+            self._send_one(data, peer)
             return
         for p in self.peers:
-            if p == SCRIPT_PEER:
-                continue
-            try:
-                self._transmit(data, p)
-                self.stats.tx_packets += 1
-            except OSError:
-                self.stats.tx_errors += 1
+            self._send_one(data, p)
+
+    def _send_one(self, data: bytes, peer: Peer) -> None:
+        if peer == SCRIPT_PEER:
+            return
+        try:
+            self._transmit(data, peer)
+            self.stats.tx_packets += 1
+        except OSError:
+            self.stats.tx_errors += 1
 
     def close(self) -> None:
         pass

@@ -5,8 +5,8 @@ REQUEST_DATA_STREAM change only the asking peer's table, so one GCS asking for 4
 slows another's 50 Hz. A message of interval n ticks is due when tick % n == 1 % n for every
 peer and every message: the first tick (1) sends every stream once, as an autopilot announces
 itself at boot (a 0.2 Hz HOME_POSITION would otherwise first come 5 s in); a message built once
-serves all peers due on that tick, and the messages due together are built back to back: measured 12 % faster lockstep (hybrid, full
-telemetry) than spreading them over ticks, because the telemetry code stays warm between
+serves all peers due on that tick, and the messages due together are built back to back:
+measured 12 % faster lockstep (hybrid, full telemetry) than spreading them over ticks, because the telemetry code stays warm between
 messages; the busiest tick (every stream at once) costs ~0.15 ms of the 2.5 ms at 400 Hz.
 
 What is due repeats with the least common multiple of the intervals (2000 ticks at the
@@ -52,6 +52,7 @@ for _name, _key, _hz, _group in STREAMS:
         STREAM_GROUPS[_group] += (_name,)
 
 
+PHASE_TICK = 1  # every stream is due on tick 1 and then every interval (see the docstring)
 CYCLE_MAX_TICKS = 1 << 16  # a longer cycle of due messages is computed tick by tick instead
 
 
@@ -68,7 +69,6 @@ class _Entry:
 class Scheduler:
     def __init__(self, rate_hz: float, default_hz: dict[str, float]):
         self.rate_hz = rate_hz
-        self._phase = {n: 1 for n in STREAM_NAMES}
         self.default_hz = dict(default_hz)
         self._tables: dict[tuple, dict[str, _Entry]] = {}
         self._custom: dict[tuple, set[str]] = {}  # entries a peer set itself (defaults don't touch)
@@ -82,7 +82,7 @@ class Scheduler:
 
     def _entry(self, name: str, hz: float) -> _Entry:
         n = self.interval_ticks(hz)
-        return _Entry(n, self._phase[name] % n if n else 0)
+        return _Entry(n, PHASE_TICK % n if n else 0)
 
     def table(self, peer) -> dict[str, _Entry]:
         t = self._tables.get(peer)
