@@ -404,38 +404,8 @@ def ftp_nak(request_payload: Sequence[int], target_system: int, target_component
                                           "target_component": target_component, "payload": payload})
 
 
-def attitude(time_ms: int, s: VehicleState) -> Msg:
-    r, p, y = s.euler_rad
-    w = s.omega_frd_rad_s
-    return Msg("ATTITUDE", {"time_boot_ms": time_ms, "roll": r, "pitch": p, "yaw": y,
-                            "rollspeed": w[0], "pitchspeed": w[1], "yawspeed": w[2]})
-
-
-def attitude_quaternion(time_ms: int, s: VehicleState) -> Msg:
-    q, w = s.q_wxyz, s.omega_frd_rad_s
-    return Msg("ATTITUDE_QUATERNION", {"time_boot_ms": time_ms, "q1": q[0], "q2": q[1], "q3": q[2], "q4": q[3],
-                                       "rollspeed": w[0], "pitchspeed": w[1], "yawspeed": w[2],
-                                       "repr_offset_q": [0.0, 0.0, 0.0, 0.0]})
-
-
-def local_position_ned(time_ms: int, s: VehicleState) -> Msg:
-    p, v = s.pos_ned_m, s.vel_ned_m_s
-    return Msg("LOCAL_POSITION_NED", {"time_boot_ms": time_ms, "x": p[0], "y": p[1], "z": p[2],
-                                      "vx": v[0], "vy": v[1], "vz": v[2]})
-
-
-def _heading_cdeg(yaw_rad: float) -> int:
+def heading_cdeg(yaw_rad: float) -> int:
     return int(round(math.degrees(yaw_rad) * 100.0)) % 36000
-
-
-def global_position_int(time_ms: int, s: VehicleState, home: frames.Vec3) -> Msg:
-    lat, lon, alt = frames.ned_to_geodetic(s.pos_ned_m, home)
-    v = s.vel_ned_m_s
-    return Msg("GLOBAL_POSITION_INT", {
-        "time_boot_ms": time_ms, "lat": int(round(lat * 1e7)), "lon": int(round(lon * 1e7)),
-        "alt": int(round(alt * 1000.0)), "relative_alt": int(round(-s.pos_ned_m[2] * 1000.0)),
-        "vx": int(round(v[0] * 100.0)), "vy": int(round(v[1] * 100.0)), "vz": int(round(v[2] * 100.0)),
-        "hdg": _heading_cdeg(s.euler_rad[2])})
 
 
 def gps_raw_int(time_us: int, s: VehicleState, home: frames.Vec3, offset_ned_m: frames.Vec3) -> Msg:
@@ -443,7 +413,7 @@ def gps_raw_int(time_us: int, s: VehicleState, home: frames.Vec3, offset_ned_m: 
     lat, lon, alt = frames.ned_to_geodetic((q[0] + o[0], q[1] + o[1], q[2] + o[2]), home)
     vn, ve, _ = s.vel_ned_m_s
     speed = math.hypot(vn, ve)
-    cog = _heading_cdeg(math.atan2(ve, vn)) if speed > 0.2 else 0
+    cog = heading_cdeg(math.atan2(ve, vn)) if speed > 0.2 else 0
     return Msg("GPS_RAW_INT", {
         "time_usec": time_us, "fix_type": 3, "lat": int(round(lat * 1e7)), "lon": int(round(lon * 1e7)),
         "alt": int(round(alt * 1000.0)), "eph": 70, "epv": 120, "vel": int(round(speed * 100.0)), "cog": cog,
@@ -459,43 +429,11 @@ def pressure_hpa(alt_amsl_m: float) -> float:
     return 1013.25 * (1.0 - 2.25577e-5 * alt_amsl_m) ** 5.25588
 
 
-def highres_imu(time_us: int, s: VehicleState, alt_amsl_m: float, gyro_noise: frames.Vec3,
-                accel_noise: frames.Vec3) -> Msg:
-    a, an = s.specific_force_frd_m_s2, accel_noise  # spelled out: 50 Hz, no generators
-    w, wn = s.omega_frd_rad_s, gyro_noise
-    m = frames.quat_rotate_inv(s.q_wxyz, EARTH_FIELD_NED_GAUSS)
-    return Msg("HIGHRES_IMU", {
-        "time_usec": time_us, "xacc": a[0] + an[0], "yacc": a[1] + an[1], "zacc": a[2] + an[2],
-        "xgyro": w[0] + wn[0], "ygyro": w[1] + wn[1], "zgyro": w[2] + wn[2],
-        "xmag": m[0], "ymag": m[1], "zmag": m[2], "abs_pressure": pressure_hpa(alt_amsl_m),
-        "diff_pressure": 0.0, "pressure_alt": alt_amsl_m, "temperature": 25.0, "fields_updated": 0x1FFF, "id": 0})
-
-
-def vfr_hud(s: VehicleState, alt_amsl_m: float, throttle_pct: int) -> Msg:
-    vn, ve, vd = s.vel_ned_m_s
-    gs = math.hypot(vn, ve)
-    return Msg("VFR_HUD", {"airspeed": gs, "groundspeed": gs, "heading": _heading_cdeg(s.euler_rad[2]) // 100,
-                           "throttle": max(0, min(100, throttle_pct)), "alt": alt_amsl_m, "climb": -vd})
-
-
-def attitude_target(time_ms: int, type_mask: int, q: frames.Quat, rates: frames.Vec3, thrust: float) -> Msg:
-    return Msg("ATTITUDE_TARGET", {"time_boot_ms": time_ms, "type_mask": type_mask, "q": list(q),
-                                   "body_roll_rate": rates[0], "body_pitch_rate": rates[1],
-                                   "body_yaw_rate": rates[2], "thrust": thrust})
-
-
 def rc_channels(time_ms: int, pwm: Sequence[int], rssi: int) -> Msg:
     ch = list(pwm)[:18] + [UINT16_MAX] * (18 - min(18, len(pwm)))
     fields = {"time_boot_ms": time_ms, "chancount": len(pwm), "rssi": rssi}
     fields.update({f"chan{i + 1}_raw": int(ch[i]) for i in range(18)})
     return Msg("RC_CHANNELS", fields)
-
-
-def servo_output_raw(time_us: int, pwm: Sequence[int]) -> Msg:
-    out = list(pwm)[:16] + [0] * (16 - min(16, len(pwm)))
-    fields = {"time_usec": time_us & 0xFFFFFFFF, "port": 0}
-    fields.update({f"servo{i + 1}_raw": int(out[i]) for i in range(16)})
-    return Msg("SERVO_OUTPUT_RAW", fields)
 
 
 def battery_status(voltage_v: float, current_a: float, consumed_mah: float, remaining_pct: int, cells: int) -> Msg:

@@ -19,10 +19,9 @@ from typing import Any
 
 import numpy as np
 
-from models import frames
 from models.loader import load_model
 from models.schema import Fields, SchemaError, load_document
-from models.vehicle import RotorLimited, Serializable, VehicleModel, VehicleState
+from models.vehicle import Serializable, VehicleModel, VehicleState
 from sitl import battery, codec, params as P, telemetry
 from sitl.clock import Clock
 from sitl.codec import Msg
@@ -30,6 +29,7 @@ from sitl.config import SitlConfig
 from sitl.access import Access
 from sitl.link import SCRIPT_PEER, Link, Packer, UdpLink, complete_fields, message_name
 from sitl.signing import Signing, is_signed_frame, load_key
+from sitl.telemetry_compose import Composer
 from sitl.tlog import TlogWriter
 from sitl.personality import PERSONALITIES
 from sitl.vehicle import Vehicle
@@ -104,8 +104,6 @@ class Emulator:
         self.clock = Clock(cfg.rate_hz, cfg.speedup, cfg.lockstep)
         self.dt = self.clock.dt
         self.rng = np.random.default_rng(cfg.seed)
-        self._noise: list[float] = []
-        self._noise_i = 0
         key = load_key(cfg.signing_key) if cfg.signing_key else None
         self.signing = Signing(key if key and any(key) else None)  # all-zero key = signing off
         self.packer = Packer(cfg.system_id, 1, cfg.mavlink_version, self.signing)
@@ -141,9 +139,7 @@ class Emulator:
         self.busy_frac = 0.0
         self._stop = threading.Event()
         self.jitter_s: list[float] | None = None  # set to a list to record each tick's start lateness
-        self._telemetry = {n: getattr(self, f"_tm_{n.lower()}") for n in telemetry.STREAM_NAMES}
-        # PWM scale of SERVO_OUTPUT_RAW (only sent for models with rotors)
-        self._rotor_max = model.rotor_speed_max_rad_s if isinstance(model, RotorLimited) else 1000.0
+        self.compose = Composer(self)
 
     # ------------------------------------------------------------------ output
     def send(self, msg: Msg, peer=None) -> None:
@@ -219,35 +215,6 @@ class Emulator:
         self.sched.set_stream(peer, stream_id, float(rate_hz), bool(start))
 
     # ------------------------------------------------------------------ telemetry
-    def _alt_amsl(self, s: VehicleState) -> float:
-        return self.home[2] - s.pos_ned_m[2]
-
-    def _sensors(self) -> tuple[int, int, int]:
-        v = self.vehicle
-        present = (codec.SENSOR_GYRO | codec.SENSOR_ACCEL | codec.SENSOR_MAG | codec.SENSOR_BARO | codec.SENSOR_GPS
-                   | codec.SENSOR_RATE_CONTROL | codec.SENSOR_ATTITUDE_STAB | codec.SENSOR_YAW_POSITION
-                   | codec.SENSOR_Z_CONTROL | codec.SENSOR_XY_CONTROL | codec.SENSOR_MOTOR_OUTPUTS
-                   | codec.SENSOR_RC_RECEIVER | codec.SENSOR_AHRS | codec.SENSOR_BATTERY | codec.SENSOR_PREARM_CHECK)
-        enabled = present
-        if not v.armed:
-            enabled &= ~codec.SENSOR_MOTOR_OUTPUTS
-        health = present | codec.SENSOR_GEOFENCE
-        if v.stick_input() is None:
-            health &= ~codec.SENSOR_RC_RECEIVER
-        if v.p["ARMING_CHECK"] and v.prearm_problems():
-            health &= ~codec.SENSOR_PREARM_CHECK
-        return present, enabled, health
-
-    def _throttle(self) -> float:
-        return self.vehicle.cmd.thrust_norm
-
-    def _landed_state(self) -> int:
-        return self.vehicle.landed_state()
-
-    def _servo_pwm(self, s: VehicleState) -> list[int]:
-        # thrust ~ omega^2: report PWM linear in thrust, as an ESC with thrust linearisation
-        return [int(1000 + 1000 * min(1.0, (w / self._rotor_max) ** 2)) for w in s.rotor_rad_s]
-
     def rejects(self) -> tuple[int, int, int, int, int]:
         """errors_comm and errors_count1..4 of SYS_STATUS: total (including packets refused by
         signing or the GCS allow-list); bad CRC; framing (garbage, truncated); wrong target;
@@ -259,93 +226,7 @@ class Emulator:
 
     def build(self, name: str) -> Msg:
         """The telemetry message `name` for the current state (KeyError if not telemetry)."""
-        clk = self.clock
-        return self._telemetry[name](self.vehicle, self.vehicle.state, clk.time_ms, clk.time_us)
-
-    def _tm_heartbeat(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
-        status = codec.MAV_STATE_CRITICAL if (v.rc_failsafe or v.gcs_failsafe or v.target_failsafe) and v.armed \
-            else codec.MAV_STATE_ACTIVE if v.armed else codec.MAV_STATE_STANDBY
-        return codec.heartbeat(self.pers.autopilot, self.pers.base_mode(v.mode, v.armed),
-                               self.pers.custom_mode(v.mode), status)
-
-    def _tm_attitude(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
-        return codec.attitude(ms, s)
-
-    def _tm_attitude_quaternion(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
-        return codec.attitude_quaternion(ms, s)
-
-    def _tm_local_position_ned(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
-        return codec.local_position_ned(ms, s)
-
-    def _tm_global_position_int(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
-        return codec.global_position_int(ms, s, self.home)
-
-    def _normal3(self, sd: float) -> tuple[float, float, float]:
-        """Three N(0, sd) draws from the seeded generator, taken from pre-drawn blocks (one
-        numpy call per 1024 draws instead of per message; the sequence is the seed's)."""
-        if sd <= 0.0:
-            return (0.0, 0.0, 0.0)
-        if self._noise_i + 3 > len(self._noise):
-            self._noise = self.rng.standard_normal(3072).tolist()
-            self._noise_i = 0
-        i = self._noise_i
-        self._noise_i = i + 3
-        z = self._noise
-        return (sd * z[i], sd * z[i + 1], sd * z[i + 2])
-
-    def _tm_gps_raw_int(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
-        return codec.gps_raw_int(us, s, self.home, self._normal3(self.cfg.noise.gps_m))
-
-    def _tm_highres_imu(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
-        n = self.cfg.noise
-        return codec.highres_imu(us, s, self._alt_amsl(s), self._normal3(n.gyro_rad_s), self._normal3(n.accel_m_s2))
-
-    def _tm_vfr_hud(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
-        return codec.vfr_hud(s, self._alt_amsl(s), int(round(self._throttle() * 100)))
-
-    def _tm_attitude_target(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
-        c = v.cmd
-        q = frames.quat_from_euler(c.roll_ref_rad, c.pitch_ref_rad, s.euler_rad[2])
-        return codec.attitude_target(ms, codec.ATT_IGNORE_ROLL_RATE | codec.ATT_IGNORE_PITCH_RATE, q,
-                                     (0.0, 0.0, c.yaw_rate_ref_rad_s), c.thrust_norm)
-
-    def _tm_rc_channels(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
-        return codec.rc_channels(ms, v.rc_pwm(), 255)
-
-    def _tm_servo_output_raw(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
-        return codec.servo_output_raw(us, self._servo_pwm(s))
-
-    def _tm_battery_status(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
-        cap, cells = v.p["BATT_CAPACITY"], int(v.p["BATT_CELLS"])
-        return codec.battery_status(battery.voltage_v(self.battery, cap, cells), self.battery.current_a,
-                                    self.battery.consumed_mah, int(100 * battery.remaining_frac(self.battery, cap)),
-                                    cells)
-
-    def _tm_home_position(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
-        return codec.home_position(self.home, us)
-
-    def _tm_extended_sys_state(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
-        return codec.extended_sys_state(self._landed_state())
-
-    def _tm_system_time(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
-        return codec.system_time(int(self.epoch_unix_s * 1e6) + us, ms)
-
-    def _tm_timesync(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
-        return codec.timesync(0, us * 1000)
-
-    def _tm_mission_current(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
-        return codec.mission_current(v.mission.current, len(v.mission.items))
-
-    def _tm_sys_status(self, v: Vehicle, s: VehicleState, ms: int, us: int) -> Msg:
-        present, enabled, health = self._sensors()
-        st = self.link.stats
-        errors = self.rejects()
-        seen = st.rx_packets + errors[0]
-        drop = int(10000 * errors[0] / seen) if seen else 0
-        cap, cells = v.p["BATT_CAPACITY"], int(v.p["BATT_CELLS"])
-        return codec.sys_status(present, enabled, health, int(1000 * self.busy_frac),
-                                battery.voltage_v(self.battery, cap, cells), self.battery.current_a,
-                                int(100 * battery.remaining_frac(self.battery, cap)), drop, errors)
+        return self.compose.msg(name)
 
     # ------------------------------------------------------------------ loop
     def _inject_script(self, t: float) -> None:
@@ -414,25 +295,38 @@ class Emulator:
             self._send_telemetry(due)
 
     def _send_telemetry(self, due) -> None:
-        """Every due message built from this tick's state, sent to the peers it is due for
-        (each built and framed once however many peers), and logged."""
+        """Every due message composed from this tick's state (its Euler angles computed once),
+        framed once however many peers it goes to, logged, and sent as one datagram per peer
+        (several if they pass MAX_DATAGRAM_BYTES): one sendto a tick, not one a message."""
         v = self.vehicle
         s = v.state
+        e = s.euler_rad
         clk = self.clock
         ms, us = clk.time_ms, clk.time_us
-        send, log, build = self.link.send_bytes, self.log is not None, self._telemetry
+        values = self.compose.values
         packer = self.packer
-        wire = packer.wire.pack if packer.fast else None  # unsigned MAVLink 2: straight to the layouts
+        frame = packer.wire.pack_values if packer.fast else None  # unsigned MAVLink 2: straight to the layouts
+        out: dict = {}
+        logged: list[bytes] = []
         for name, to in due:
             if name == "SERVO_OUTPUT_RAW" and not s.rotor_rad_s:
                 continue
-            msg = build[name](v, s, ms, us)
-            data = wire(name, msg.fields) if wire is not None else packer.pack(msg)
+            vals = values[name](v, s, e, ms, us)
+            data = frame(name, vals) if frame is not None else packer.pack(self.compose.msg_of(name, vals))
             for p in to:
-                if p is not LOG_PEER:
-                    send(data, p)
-            if log:
-                self._log(data)
+                if p is LOG_PEER:
+                    logged.append(data)
+                else:
+                    got = out.get(p)
+                    if got is None:
+                        out[p] = [data]
+                    else:
+                        got.append(data)
+        send = self.link.send_frames
+        for p, batch in out.items():
+            send(batch, p)
+        for data in logged:
+            self._log(data)
 
     def run(self, duration_s: float | None = None) -> None:
         """Run until stop(), or for duration_s of simulated time (config duration if None)."""

@@ -33,6 +33,10 @@ from sitl.wire import WirePacker
 
 Peer = tuple[str, int]
 SCRIPT_PEER: Peer = ("script", 0)
+# A datagram carries whole MAVLink frames, as ArduPilot's UDP ports do (AP_HAL packetise:
+# datagrams end on packet boundaries), and stays under Ethernet's 1500-byte MTU less the IPv4
+# and UDP headers (1472) so it never fragments on a real network.
+MAX_DATAGRAM_BYTES = 1400
 
 
 class Inbound(NamedTuple):
@@ -52,8 +56,9 @@ class LinkStats:
     rx_bad_data: int = 0  # garbage bytes, unknown ids, undecodable payloads
     rx_truncated: int = 0
     rx_dropped: int = 0  # datagrams lost to a full receive queue (memory link; UDP's kernel counts its own)
-    tx_packets: int = 0
-    tx_errors: int = 0
+    tx_packets: int = 0  # MAVLink packets sent
+    tx_datagrams: int = 0  # what carried them: a tick's telemetry to one peer shares datagrams
+    tx_errors: int = 0  # datagrams the transport refused
     peers_learned: int = 0
     by_name: dict[str, int] = field(default_factory=dict)
 
@@ -203,6 +208,10 @@ class Link(Protocol):
         """Send one datagram to `peer`, or to every peer when None (SCRIPT_PEER: nowhere)."""
         ...
 
+    def send_frames(self, frames: list[bytes], peer: Peer) -> None:
+        """Send whole frames to one peer, several to a datagram (never one split across two)."""
+        ...
+
     def close(self) -> None: ...
 
 
@@ -265,18 +274,35 @@ class DatagramLink:
         return [Inbound(m, s, c, peer, raw) for m, s, c, raw in self._parser(peer).parse(data)]
 
     def send_bytes(self, data: bytes, peer: Peer | None = None) -> None:
-        if peer is not None:  # the telemetry path: one peer, no tuple or loop (~300 calls a simulated second)
+        if peer is not None:
             self._send_one(data, peer)
             return
         for p in self.peers:
             self._send_one(data, p)
 
-    def _send_one(self, data: bytes, peer: Peer) -> None:
+    def send_frames(self, frames: list[bytes], peer: Peer) -> None:
+        """Whole MAVLink frames to one peer in as few datagrams as fit MAX_DATAGRAM_BYTES,
+        each ending on a frame boundary (the telemetry path: one sendto per peer per tick)."""
+        if sum(map(len, frames)) <= MAX_DATAGRAM_BYTES:
+            self._send_one(b"".join(frames), peer, len(frames))
+            return
+        chunk: list[bytes] = []
+        size = 0
+        for f in frames:
+            if chunk and size + len(f) > MAX_DATAGRAM_BYTES:
+                self._send_one(b"".join(chunk), peer, len(chunk))
+                chunk, size = [], 0
+            chunk.append(f)
+            size += len(f)
+        self._send_one(b"".join(chunk), peer, len(chunk))
+
+    def _send_one(self, data: bytes, peer: Peer, packets: int = 1) -> None:
         if peer == SCRIPT_PEER:
             return
         try:
             self._transmit(data, peer)
-            self.stats.tx_packets += 1
+            self.stats.tx_packets += packets
+            self.stats.tx_datagrams += 1
         except OSError:
             self.stats.tx_errors += 1
 

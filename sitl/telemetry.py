@@ -10,8 +10,8 @@ measured 12 % faster lockstep (hybrid, full telemetry) than spreading them over 
 messages; the busiest tick (every stream at once) costs ~0.15 ms of the 2.5 ms at 400 Hz.
 
 What is due repeats with the least common multiple of the intervals (2000 ticks at the
-defaults), so `due_pairs` keeps one cycle per peer set, filled as the ticks come (no burst
-of work when a client changes a rate) and dropped on any change.
+defaults), so `due_pairs` keeps one cycle per peer set, built when first asked (~1 ms,
+under half a 400 Hz tick) and dropped on any change.
 """
 
 from __future__ import annotations
@@ -75,6 +75,10 @@ class Scheduler:
         self._active: dict[tuple, list] = {}  # per peer: the enabled entries (rebuilt on change)
         self._cycles: dict[tuple, list] = {}  # peer set -> [due pairs or None] per tick of the cycle
 
+    def _changed(self) -> None:
+        """A rate or the peer set changed: every cached cycle is stale."""
+        self._cycles = {}
+
     def interval_ticks(self, hz: float) -> int:
         if not hz > 0.0:
             return 0
@@ -89,13 +93,13 @@ class Scheduler:
         if t is None:
             t = self._tables[peer] = {n: self._entry(n, self.default_hz.get(n, 0.0)) for n in STREAM_NAMES}
             self._custom[peer] = set()
-            self._cycles.clear()
+            self._changed()
         return t
 
     def set_default(self, name: str, hz: float) -> None:
         """A changed SR_*_HZ parameter: applies to every peer that has not set its own."""
         self.default_hz[name] = hz
-        self._cycles.clear()
+        self._changed()
         for peer, t in self._tables.items():
             if name not in self._custom[peer]:
                 t[name] = self._entry(name, hz)
@@ -105,7 +109,7 @@ class Scheduler:
         """hz None = back to the default; 0 = off."""
         t = self.table(peer)
         self._active.pop(peer, None)
-        self._cycles.clear()
+        self._changed()
         if hz is None:
             t[name] = self._entry(name, self.default_hz.get(name, 0.0))
             self._custom[peer].discard(name)
@@ -136,28 +140,44 @@ class Scheduler:
         return out
 
     def due_pairs(self, tick: int, peers: Iterable) -> tuple[tuple[str, tuple], ...]:
-        """What `due` gives, as ((name, peers), ...) in the same order, from the cached cycle."""
+        """What `due` gives, as ((name, peers), ...) in the same order, from the peer set's
+        cycle: most ticks (7 of 8 at the defaults) have nothing due, and cost a lookup."""
         key = tuple(peers)
         cyc = self._cycles.get(key)
         if cyc is None:
-            period = 1
-            for p in key:
-                for e in self.table(p).values():
-                    if e.interval_ticks:
-                        period = math.lcm(period, e.interval_ticks)
-            if period > CYCLE_MAX_TICKS:  # odd rates: no cycle worth keeping
-                return tuple((n, tuple(to)) for n, to in self.due(tick, key).items())
-            if len(self._cycles) >= 8:  # peer sets come and go: keep a few
-                self._cycles.clear()
-            cyc = self._cycles[key] = [None] * period
-        i = tick % len(cyc)
-        got = cyc[i]
-        if got is None:
-            got = cyc[i] = tuple((n, tuple(to)) for n, to in self.due(tick, key).items())
-        return got
+            cyc = self._cycles[key] = self._cycle(key)
+        if not cyc:  # odd rates: no cycle worth keeping, computed tick by tick
+            return tuple((n, tuple(to)) for n, to in self.due(tick, key).items())
+        return cyc[tick % len(cyc)]
+
+    def _cycle(self, key: tuple) -> list:
+        """Every tick of the peer set's cycle (the least common multiple of its intervals),
+        built at once by walking each message's due ticks: ~1 ms at the defaults, once
+        per change, against ~4 us for each due tick computed on its own. [] if too long."""
+        if len(self._cycles) >= 8:  # peer sets come and go: keep a few
+            self._cycles = {}
+        period = 1
+        for p in key:
+            for e in self.table(p).values():
+                if e.interval_ticks:
+                    period = math.lcm(period, e.interval_ticks)
+        if period > CYCLE_MAX_TICKS:
+            return []
+        slots: list[dict[str, list] | None] = [None] * period
+        for peer in key:  # the order `due` gives: peers in turn, each peer's streams in order
+            for name, e in self.table(peer).items():
+                n = e.interval_ticks
+                if not n:
+                    continue
+                for t in range(e.phase, period, n):
+                    slot = slots[t]
+                    if slot is None:
+                        slot = slots[t] = {}
+                    slot.setdefault(name, []).append(peer)
+        return [tuple((n, tuple(to)) for n, to in slot.items()) if slot else () for slot in slots]
 
     def forget(self, peer) -> None:
-        self._cycles.clear()
+        self._changed()
         self._tables.pop(peer, None)
         self._custom.pop(peer, None)
         self._active.pop(peer, None)

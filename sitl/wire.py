@@ -4,7 +4,7 @@ pymavlink's generic path builds a message object, then a header object, then CRC
 in Python for every packet (~15-25 us a message). Telemetry sends the same ~18 messages
 hundreds of times a simulated second, so each gets a `Layout` compiled once from the
 dialect's own metadata (field order, struct format, CRC extra, id): `pack` is one
-`struct.pack`, the MAVLink 2 trailing-zero truncation, a C CRC (fastcrc's MCRF4XX, the
+`struct.pack`, the MAVLink 2 trailing-zero truncation (`bytes.rstrip`), a C CRC (fastcrc's MCRF4XX, the
 X.25 CRC MAVLink specifies) and a bytes join. Unsigned frames only: a signing link keeps
 using sitl.link.Packer. tests/test_sitl_wire.py holds every layout byte-identical to
 pymavlink's encoder.
@@ -38,7 +38,7 @@ class Layout:
     """One message's wire layout: field order, struct, id and CRC extra."""
 
     __slots__ = ("name", "msg_id", "crc_extra", "fields", "_struct", "_arrays", "_chars", "_id_lo", "_id_hi",
-                 "_getter", "_plan")
+                 "_getter", "_plan", "_extra")
 
     def __init__(self, name: str):
         cls = getattr(_dialect, f"MAVLink_{name.lower()}_message", None)
@@ -54,6 +54,7 @@ class Layout:
         self._chars = frozenset(f for f in self.fields if types[f] == "char")
         self._arrays = {f: lengths[f] for f in self.fields if lengths[f] and f not in self._chars}
         self._id_lo, self._id_hi = self.msg_id & 0xFFFF, self.msg_id >> 16
+        self._extra = bytes((self.crc_extra,))
         # every field given and none of them char[]: one C call picks them in wire order;
         # array fields (their index, length) are then spread in place
         self._getter = itemgetter(*self.fields) if len(self.fields) > 1 else (lambda d, f=self.fields[0]: (d[f],))
@@ -92,18 +93,23 @@ class Layout:
                 out.append(v)
         return out
 
-    def payload(self, fields: Mapping[str, Any]) -> bytes:
-        return self._struct.pack(*self.values(fields))
-
-    def frame(self, payload: bytes, seq: int, system_id: int, component_id: int) -> bytes:
-        """A MAVLink 2 frame (unsigned) around a full-length payload."""
-        n = len(payload)
-        while n > 1 and payload[n - 1] == 0:  # MAVLink 2 drops trailing zero bytes
-            n -= 1
-        body = _HEADER.pack(MAVLINK2_STX, n, 0, 0, seq & 0xFF, system_id, component_id,
-                            self._id_lo, self._id_hi) + payload[:n]
-        crc = _crc16(body[1:] + bytes((self.crc_extra,)))
-        return body + _CRC.pack(crc)
+    def fields_of(self, values: Sequence[Any]) -> dict[str, Any]:
+        """The inverse of `values`: struct arguments in wire order -> field mapping (arrays as
+        lists, char[] as str), as pymavlink's decoder names them."""
+        out: dict[str, Any] = {}
+        i = 0
+        for f in self.fields:
+            n = self._arrays.get(f)
+            if n:
+                out[f] = list(values[i:i + n])
+                i += n
+                continue
+            v = values[i]
+            if f in self._chars:
+                v = (v if isinstance(v, bytes) else str(v).encode()).split(b"\0", 1)[0].decode("ascii", "replace")
+            out[f] = v
+            i += 1
+        return out
 
 
 class WirePacker:
@@ -123,14 +129,15 @@ class WirePacker:
         return lay
 
     def pack(self, name: str, fields: Mapping[str, Any]) -> bytes:
-        lay = self.layout(name)
-        data = lay.frame(lay.payload(fields), self.seq, self.system_id, self.component_id)
-        self.seq = (self.seq + 1) & 0xFF
-        return data
+        return self.pack_values(name, self.layout(name).values(fields))
 
     def pack_values(self, name: str, values: Sequence[Any]) -> bytes:
-        """Like pack, from the struct's argument list in wire order (the fastest path)."""
-        lay = self.layout(name)
-        data = lay.frame(lay._struct.pack(*values), self.seq, self.system_id, self.component_id)
-        self.seq = (self.seq + 1) & 0xFF
-        return data
+        """Like pack, from the struct's argument list in wire order (the telemetry path: the
+        frame built inline: ~0.55 us a message)."""
+        lay = self._layouts.get(name) or self.layout(name)
+        seq = self.seq
+        p = lay._struct.pack(*values).rstrip(b"\0") or b"\0"
+        body = _HEADER.pack(MAVLINK2_STX, len(p), 0, 0, seq, self.system_id, self.component_id,
+                            lay._id_lo, lay._id_hi) + p
+        self.seq = (seq + 1) & 0xFF
+        return body + _CRC.pack(_crc16(body[1:] + lay._extra))

@@ -37,4 +37,12 @@ def test_rates_with_a_long_cycle_fall_back_to_computing_each_tick():
     for name, hz in (("ATTITUDE", 400.0 / 251), ("VFR_HUD", 400.0 / 257), ("SYS_STATUS", 400.0 / 263)):
         s.set_rate(A, name, hz)
     assert _same(s, [A], range(0, 3000)) > 0
-    assert not s._cycles  # 251 * 257 * 263 * ... ticks: nothing kept
+    assert not any(s._cycles.values())  # 251 * 257 * 263 * ... ticks: nothing kept
+
+
+def test_a_rate_raised_between_due_ticks_is_due_from_the_next_tick():
+    s = Scheduler(400.0, telemetry.DEFAULT_HZ)
+    assert _same(s, [A], range(0, 3)) > 0  # tick 1 sent everything; the next is 9 (50 Hz)
+    s.set_rate(A, "ATTITUDE", 400.0)  # every tick from now
+    assert all(("ATTITUDE", (A,)) in s.due_pairs(t, [A]) for t in range(3, 9))
+    assert _same(s, [A], range(9, 500)) > 0

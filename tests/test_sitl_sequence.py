@@ -34,9 +34,10 @@ def _parse(datagrams: list[bytes], key: bytes | None = None):
     msgs = []
     for d in datagrams:
         got = p.parse_buffer(d) or []
-        assert len(got) == 1, "one packet per datagram"
-        assert not isinstance(got[0], mavlink.MAVLink_bad_data), got[0]
-        msgs.append(got[0])
+        assert got, "a datagram carries at least one packet"
+        assert p.buf_len() == 0, "a datagram ends on a packet boundary (no packet split across two)"
+        assert not any(isinstance(m, mavlink.MAVLink_bad_data) for m in got), got
+        msgs.extend(got)
     return msgs
 
 
@@ -54,7 +55,9 @@ def test_unsigned_stream_has_consecutive_sequence_numbers_and_repacks_byte_for_b
     msgs = _parse(data)
     _assert_consecutive(msgs)
     enc = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
-    for raw, m in zip(data, msgs):  # pymavlink's encoder makes the same bytes of what it decoded
+    assert b"".join(data) == b"".join(bytes(m.get_msgbuf()) for m in msgs)  # nothing between packets
+    for m in msgs:  # pymavlink's encoder makes the same bytes of what it decoded
+        raw = bytes(m.get_msgbuf())
         enc.seq = m.get_seq()
         assert m.pack(enc) == raw, m.get_type()
     emu.close()

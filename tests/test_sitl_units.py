@@ -11,13 +11,14 @@ import pytest
 from models import frames
 from models.schema import SchemaError
 from models.vehicle import VehicleState
-from sitl import codec
+from sitl import codec, telemetry_compose as compose
 from sitl.clock import Clock
 from sitl.config import DEFAULT_CONFIG_PATH, Endpoint, load_config, with_overrides
 from sitl.link import LinkStats, Packer, Parser
 from sitl.personality import ARDUPILOT, PX4, Mode
 from sitl.sticks import Sticks
 from sitl.telemetry import Scheduler
+from sitl.wire import WirePacker
 
 NAN = float("nan")
 
@@ -90,25 +91,45 @@ def test_param_set_round_trip():
     assert codec.decode_param_set(wire(codec.encode_param_set(v)).fields) == v
 
 
+def wire_values(name: str, values: tuple) -> codec.Msg:
+    """Struct arguments in wire order -> MAVLink 2 bytes -> Msg."""
+    (out, _s, _c, _raw), = Parser(LinkStats()).parse(WirePacker(255, 190).pack_values(name, values))
+    return out
+
+
 def test_telemetry_encoders_carry_the_state():
     home = (38.7, -9.1, 100.0)
     s = VehicleState(pos_ned_m=(10.0, -5.0, -20.0), vel_ned_m_s=(1.0, 2.0, -0.5),
                      q_wxyz=frames.quat_from_euler(0.1, -0.05, 1.0), omega_frd_rad_s=(0.01, 0.02, 0.03))
-    att = wire(codec.attitude(1000, s)).fields
+    e = s.euler_rad
+    att = wire_values("ATTITUDE", compose.attitude(1000, s, e)).fields
     assert att["roll"] == pytest.approx(0.1, abs=1e-6) and att["yaw"] == pytest.approx(1.0, abs=1e-6)
-    g = wire(codec.global_position_int(1000, s, home)).fields
+    assert (att["rollspeed"], att["yawspeed"]) == pytest.approx((0.01, 0.03))
+    aq = wire_values("ATTITUDE_QUATERNION", compose.attitude_quaternion(1000, s)).fields
+    assert (aq["q1"], aq["q4"]) == pytest.approx((s.q_wxyz[0], s.q_wxyz[3]), abs=1e-7)
+    g = wire_values("GLOBAL_POSITION_INT", compose.global_position_int(1000, s, e, home)).fields
     ned = frames.geodetic_to_ned(g["lat"] / 1e7, g["lon"] / 1e7, g["alt"] / 1000, home)
     assert ned == pytest.approx(s.pos_ned_m, abs=0.02)
     assert g["relative_alt"] == 20000 and (g["vx"], g["vy"], g["vz"]) == (100, 200, -50)
     assert g["hdg"] == round(math.degrees(1.0) * 100)
-    lp = wire(codec.local_position_ned(5, s)).fields
+    lp = wire_values("LOCAL_POSITION_NED", compose.local_position_ned(5, s)).fields
     assert (lp["x"], lp["y"], lp["z"]) == (10.0, -5.0, -20.0)
-    hud = wire(codec.vfr_hud(s, 120.0, 45)).fields
+    hud = wire_values("VFR_HUD", compose.vfr_hud(s, e, 120.0, 45)).fields
     assert hud["climb"] == pytest.approx(0.5) and hud["throttle"] == 45
-    imu = wire(codec.highres_imu(1, s, 120.0, (0, 0, 0), (0, 0, 0))).fields
+    imu = wire_values("HIGHRES_IMU", compose.highres_imu(1, s, 120.0, (0, 0, 0), (0.5, 0, 0))).fields
     f = s.specific_force_frd_m_s2
-    assert (imu["xacc"], imu["zacc"]) == pytest.approx((f[0], f[2]), abs=1e-5)
-    assert imu["abs_pressure"] == pytest.approx(998.9, abs=0.5)
+    assert (imu["xacc"], imu["zacc"]) == pytest.approx((f[0] + 0.5, f[2]), abs=1e-5)
+    assert imu["abs_pressure"] == pytest.approx(998.9, abs=0.5) and imu["pressure_alt"] == 120.0
+    mag_ned = frames.quat_rotate(s.q_wxyz, (imu["xmag"], imu["ymag"], imu["zmag"]))
+    assert mag_ned == pytest.approx(codec.EARTH_FIELD_NED_GAUSS, abs=1e-6)
+    tgt = wire_values("ATTITUDE_TARGET", compose.attitude_target(7, 0.2, -0.1, 1.0, 0.3, 0.55)).fields
+    q = tgt["q"]
+    assert frames.euler_from_quat(tuple(q)) == pytest.approx((0.2, -0.1, 1.0), abs=1e-6)
+    assert (tgt["body_yaw_rate"], tgt["thrust"]) == pytest.approx((0.3, 0.55))
+    assert tgt["type_mask"] == codec.ATT_IGNORE_ROLL_RATE | codec.ATT_IGNORE_PITCH_RATE
+    servo = wire_values("SERVO_OUTPUT_RAW", compose.servo_output_raw(2**32 + 5, [1100 + i for i in range(10)])).fields
+    assert servo["time_usec"] == 5 and servo["port"] == 0
+    assert [servo[f"servo{i}_raw"] for i in range(1, 17)] == [1100 + i for i in range(10)] + [0] * 6
 
 
 def test_ftp_nak_answers_the_request():
