@@ -285,8 +285,8 @@ class Emulator:
             if not names:
                 v.param_queue.pop(0)
         peers = self.link.peers
-        if v.mode_changed:  # clients (MAVSDK) watch the heartbeat for mode changes: tell them now
-            v.mode_changed = False  # (the first tick sends every stream, the HEARTBEAT included: telemetry.py)
+        if v.s.mode_changed:  # clients (MAVSDK) watch the heartbeat for mode changes: tell them now
+            v.s.mode_changed = False  # (the first tick sends every stream, the HEARTBEAT included: telemetry.py)
             self._send_bytes(self.packer.pack(self.build("HEARTBEAT")), peers)
         if self.log is not None:
             peers = peers + [LOG_PEER]
@@ -332,22 +332,26 @@ class Emulator:
         """Run until stop(), or for duration_s of simulated time (config duration if None)."""
         dur = self.cfg.duration_s if duration_s is None else duration_s
         end_tick = self.clock.tick + int(round(dur * self.cfg.rate_hz)) if dur > 0 else None
-        busy = 0.0
-        window_start = time.perf_counter()
         gc.freeze()  # the long-lived objects built so far never need scanning: shorter GC pauses
         self.clock.start()
-        while not self._stop.is_set() and (end_tick is None or self.clock.tick < end_tick):
+        stopped, step, clk = self._stop.is_set, self.step, self.clock
+        if self.cfg.lockstep:  # no pacing, and no load to report (SYS_STATUS load stays 0)
+            while not stopped() and (end_tick is None or clk.tick < end_tick):
+                step()
+            return
+        busy = 0.0
+        window_start = time.perf_counter()
+        while not stopped() and (end_tick is None or clk.tick < end_tick):
             t0 = time.perf_counter()
-            self.step()
-            busy += time.perf_counter() - t0
-            if not self.cfg.lockstep:
-                now = time.perf_counter()
-                if now - window_start >= 1.0:
-                    self.busy_frac = min(1.0, busy / (now - window_start))
-                    busy, window_start = 0.0, now
-                self.clock.wait_for_next()
-                if self.jitter_s is not None:
-                    self.jitter_s.append(self.clock.last_jitter_s)
+            step()
+            now = time.perf_counter()
+            busy += now - t0
+            if now - window_start >= 1.0:
+                self.busy_frac = min(1.0, busy / (now - window_start))
+                busy, window_start = 0.0, now
+            clk.wait_for_next()
+            if self.jitter_s is not None:
+                self.jitter_s.append(clk.last_jitter_s)
 
     def stop(self) -> None:
         self._stop.set()
