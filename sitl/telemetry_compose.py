@@ -1,12 +1,13 @@
 """The telemetry streams' contents: each stream as its struct arguments in wire order.
 
-Six messages go out at 50 Hz (300 of the ~330 a simulated second at the defaults): they, and
-the two 10 Hz ones, are composed here straight into wire order from the tick's state snapshot and its Euler angles
-(computed once per tick), with no field dict in between; the frame is then one `struct.pack`
-(sitl.wire). The low-rate streams keep their named builders in sitl.codec and pass through
-`Layout.values`. `Composer.msg(name)` gives any stream as a named Msg, for replies
-(REQUEST_MESSAGE) and tests. tests/test_sitl_telemetry_compose.py holds every stream's
-values equal to its named fields after pymavlink decodes the frame.
+Six messages go out at 50 Hz (300 of the ~330 a simulated second at the defaults). They and
+the two 10 Hz ones are composed here straight into wire order from the tick's state snapshot
+and its Euler angles (computed once per tick), with no field dict in between; the frame is
+then one `struct.pack` (sitl.wire). The low-rate streams keep their named builders in
+sitl.codec and pass through `Layout.values`. `Composer.msg(name)` gives any stream as a named
+Msg, for replies (REQUEST_MESSAGE) and tests. tests/test_sitl_units.py checks what the
+composed messages say after pymavlink decodes them; tests/test_sitl_telemetry_compose.py that
+every stream frames the same from its values as from its named fields.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ IMU_TEMPERATURE_C = 25.0
 NO_REPR_OFFSET = (0.0, 0.0, 0.0, 0.0)  # ATTITUDE_QUATERNION.repr_offset_q: none
 
 
-# ---------------------------------------------------------------- the 50 Hz messages, wire order
+# ---------------------------------------------------------------- the 50 Hz and 10 Hz messages, wire order
 def attitude(ms: int, s: VehicleState, e: frames.Vec3) -> tuple:
     w = s.omega_frd_rad_s
     return (ms, e[0], e[1], e[2], w[0], w[1], w[2])
