@@ -54,6 +54,9 @@ for _name, _key, _hz, _group in STREAMS:
 
 PHASE_TICK = 1  # every stream is due on tick 1 and then every interval (see the docstring)
 CYCLE_MAX_TICKS = 1 << 16  # a longer cycle of due messages is computed tick by tick instead
+# ...and so is one with more due (message, peer) pairs than this: a cycle is built in one go at
+# ~0.25 us a pair, so this bounds the build to ~2 ms (the defaults with one GCS: 3 300 pairs)
+CYCLE_MAX_EVENTS = 8000
 
 
 def rate_param(name: str) -> str:
@@ -153,7 +156,7 @@ class Scheduler:
     def _cycle(self, key: tuple) -> list:
         """Every tick of the peer set's cycle (the least common multiple of its intervals),
         built at once by walking each message's due ticks: ~1 ms at the defaults, once
-        per change, against ~4 us for each due tick computed on its own. [] if too long."""
+        per change, against ~4 us for each due tick computed on its own. [] if too long to build."""
         if len(self._cycles) >= 8:  # peer sets come and go: keep a few
             self._cycles = {}
         period = 1
@@ -161,7 +164,8 @@ class Scheduler:
             for e in self.table(p).values():
                 if e.interval_ticks:
                     period = math.lcm(period, e.interval_ticks)
-        if period > CYCLE_MAX_TICKS:
+        events = sum(period // e.interval_ticks for p in key for e in self.table(p).values() if e.interval_ticks)
+        if period > CYCLE_MAX_TICKS or events > CYCLE_MAX_EVENTS:  # a build would stall a tick
             return []
         slots: list[dict[str, list] | None] = [None] * period
         for peer in key:  # the order `due` gives: peers in turn, each peer's streams in order

@@ -46,3 +46,11 @@ def test_a_rate_raised_between_due_ticks_is_due_from_the_next_tick():
     s.set_rate(A, "ATTITUDE", 400.0)  # every tick from now
     assert all(("ATTITUDE", (A,)) in s.due_pairs(t, [A]) for t in range(3, 9))
     assert _same(s, [A], range(9, 500)) > 0
+
+
+def test_a_cycle_too_busy_to_build_in_one_tick_is_computed_tick_by_tick():
+    s = Scheduler(400.0, telemetry.DEFAULT_HZ)
+    s.set_rate(A, "ATTITUDE", 400.0)  # every tick, over ...
+    s.set_rate(A, "VFR_HUD", 400.0 / 64)  # ... an 8000-tick cycle: > CYCLE_MAX_EVENTS pairs
+    assert _same(s, [A], range(0, 600)) > 600
+    assert not any(s._cycles.values())
