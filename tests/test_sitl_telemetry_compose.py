@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from models.loader import bundled_model_path
 from sitl.config import Noise
 from sitl.link import MAX_DATAGRAM_BYTES, MemoryLink
 from sitl.telemetry import STREAM_NAMES
@@ -28,7 +29,7 @@ def _decoded(name: str, data: bytes) -> dict:
 @pytest.mark.parametrize("model", ["physics", "hybrid"])
 def test_values_and_named_message_frame_alike(model):
     # no noise: each call draws afresh, so only a noiseless run can be composed twice alike
-    emu = make_emulator(model=f"models/data/{model}_default.yaml", noise=Noise(0.0, 0.0, 0.0))
+    emu = make_emulator(model=str(bundled_model_path(f"{model}_default")), noise=Noise(0.0, 0.0, 0.0))
     hover(emu)
     emu.run(1.5)
     assert emu.vehicle.state.pos_ned_m[2] < -1.0  # flying: nothing in the messages is at its zero
