@@ -77,3 +77,30 @@ def test_frames_over_the_size_limit_split_on_boundaries():
     assert all(len(d) <= MAX_DATAGRAM_BYTES for d in got) and len(got) == 3
     assert b"".join(got) == b"".join(frames)
     assert link.stats.tx_packets == 10 and link.stats.tx_datagrams == 3
+
+
+def test_pymavlink_udp_reads_every_packet_of_shared_datagrams():
+    """mavutil's UDP connection (what MAVProxy and pymavlink scripts use) takes one datagram
+    per read and keeps the rest of its packets for the next reads: nothing is lost."""
+    from pymavlink import mavutil
+
+    from sitl.config import Endpoint, SitlConfig
+    from sitl.emulator import Emulator
+
+    gcs = mavutil.mavlink_connection("udpin:127.0.0.1:0", source_system=255)
+    port = gcs.port.getsockname()[1]
+    emu = Emulator(SitlConfig(bind=Endpoint("127.0.0.1", 0), targets=(Endpoint("127.0.0.1", port),), lockstep=True))
+    try:
+        for _ in range(800):  # 2 simulated seconds, stepped here: the socket buffer holds them all
+            emu.step()
+        got = []
+        while (m := gcs.recv_match(blocking=False)) is not None:
+            if m.get_type() != "BAD_DATA":
+                got.append(m)
+        assert emu.link.stats.tx_datagrams < emu.link.stats.tx_packets  # datagrams were shared
+        assert len(got) == emu.link.stats.tx_packets
+        seqs = [m.get_seq() for m in got]
+        assert all((b - a) % 256 == 1 for a, b in zip(seqs, seqs[1:]))
+    finally:
+        emu.close()
+        gcs.close()
