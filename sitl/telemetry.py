@@ -5,9 +5,10 @@ REQUEST_DATA_STREAM change only the asking peer's table, so one GCS asking for 4
 slows another's 50 Hz. A message of interval n ticks is due when tick % n == 1 % n for every
 peer and every message: the first tick (1) sends every stream once, as an autopilot announces
 itself at boot (a 0.2 Hz HOME_POSITION would otherwise first come 5 s in); a message built once
-serves all peers due on that tick, and the messages due together are built back to back:
-measured 12 % faster lockstep (hybrid, full telemetry) than spreading them over ticks, because the telemetry code stays warm between
-messages; the busiest tick (every stream at once) costs ~0.15 ms of the 2.5 ms at 400 Hz.
+serves all peers due on that tick, and the messages due together are built back to back and
+go to each peer in one datagram: measured 12 % faster lockstep (hybrid, full telemetry) than
+spreading them over ticks, because the telemetry code stays warm between messages; the busiest
+tick (every stream at once) costs ~0.15 ms of the 2.5 ms at 400 Hz.
 
 What is due repeats with the least common multiple of the intervals (2000 ticks at the
 defaults), so `due_pairs` keeps one cycle per peer set, built when first asked (~1 ms,

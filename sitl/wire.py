@@ -4,8 +4,8 @@ pymavlink's generic path builds a message object, then a header object, then CRC
 in Python for every packet (~15-25 us a message). Telemetry sends the same ~18 messages
 hundreds of times a simulated second, so each gets a `Layout` compiled once from the
 dialect's own metadata (field order, struct format, CRC extra, id): `pack` is one
-`struct.pack`, the MAVLink 2 trailing-zero truncation (`bytes.rstrip`), a C CRC (fastcrc's MCRF4XX, the
-X.25 CRC MAVLink specifies) and a bytes join. Unsigned frames only: a signing link keeps
+`struct.pack`, the MAVLink 2 trailing-zero truncation (`bytes.rstrip`), a C CRC (fastcrc's
+MCRF4XX, the X.25 CRC MAVLink specifies) and a bytes join. Unsigned frames only: a signing link keeps
 using sitl.link.Packer. tests/test_sitl_wire.py holds every layout byte-identical to
 pymavlink's encoder.
 
