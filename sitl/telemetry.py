@@ -77,7 +77,7 @@ class Scheduler:
         self._tables: dict[tuple, dict[str, _Entry]] = {}
         self._custom: dict[tuple, set[str]] = {}  # entries a peer set itself (defaults don't touch)
         self._active: dict[tuple, list] = {}  # per peer: the enabled entries (rebuilt on change)
-        self._cycles: dict[tuple, list] = {}  # peer set -> [due pairs or None] per tick of the cycle
+        self._cycles: dict[tuple, list] = {}  # peer set -> due pairs per tick of its cycle ([]: none kept)
 
     def _changed(self) -> None:
         """A rate or the peer set changed: every cached cycle is stale."""
@@ -160,12 +160,9 @@ class Scheduler:
         per change, against ~4 us for each due tick computed on its own. [] if too long to build."""
         if len(self._cycles) >= 8:  # peer sets come and go: keep a few
             self._cycles = {}
-        period = 1
-        for p in key:
-            for e in self.table(p).values():
-                if e.interval_ticks:
-                    period = math.lcm(period, e.interval_ticks)
-        events = sum(period // e.interval_ticks for p in key for e in self.table(p).values() if e.interval_ticks)
+        intervals = [e.interval_ticks for p in key for e in self.table(p).values() if e.interval_ticks]
+        period = math.lcm(*intervals) if intervals else 1
+        events = sum(period // n for n in intervals)
         if period > CYCLE_MAX_TICKS or events > CYCLE_MAX_EVENTS:  # a build would stall a tick
             return []
         slots: list[dict[str, list] | None] = [None] * period

@@ -19,7 +19,6 @@ from models import frames
 from models.vehicle import RotorLimited, VehicleState
 from sitl import battery, codec, telemetry
 from sitl.codec import Msg
-from sitl.wire import Layout
 
 if TYPE_CHECKING:  # the composer reads the emulator's state; it never drives it
     from sitl.emulator import Emulator
@@ -97,7 +96,7 @@ class Composer:
         model = emu.vehicle.model
         # PWM scale of SERVO_OUTPUT_RAW (only sent for models with rotors)
         self._rotor_max = model.rotor_speed_max_rad_s if isinstance(model, RotorLimited) else 1000.0
-        self._layouts = {n: Layout(n) for n in telemetry.STREAM_NAMES}
+        self._layouts = {n: emu.packer.wire.layout(n) for n in telemetry.STREAM_NAMES}  # the packer's own
         hot: dict[str, Callable[..., tuple]] = {
             "ATTITUDE": lambda v, s, e, ms, us: attitude(ms, s, e),
             "ATTITUDE_QUATERNION": lambda v, s, e, ms, us: attitude_quaternion(ms, s),
@@ -123,7 +122,7 @@ class Composer:
         build = self._named.get(name)
         if build is not None:
             return build(v, s, clk.time_ms, clk.time_us)
-        return Msg(name, self._layouts[name].fields_of(self.values[name](v, s, s.euler_rad, clk.time_ms, clk.time_us)))
+        return self.msg_of(name, self.values[name](v, s, s.euler_rad, clk.time_ms, clk.time_us))
 
     def msg_of(self, name: str, values: tuple) -> Msg:
         return Msg(name, self._layouts[name].fields_of(values))
