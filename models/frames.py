@@ -255,6 +255,8 @@ euler_ned_frd_to_nwu_flu = euler_nwu_flu_to_ned_frd
 WGS84_A_M = 6378137.0
 WGS84_F = 1.0 / 298.257223563
 WGS84_E2 = WGS84_F * (2.0 - WGS84_F)
+WGS84_B_M = WGS84_A_M * (1.0 - WGS84_F)  # semi-minor axis
+WGS84_EP2 = WGS84_E2 / (1.0 - WGS84_E2)  # second eccentricity squared
 
 
 def _geodetic_to_ecef(lat_deg: float, lon_deg: float, alt_m: float) -> Vec3:
@@ -272,8 +274,12 @@ def _ecef_to_geodetic(p: Vec3) -> Vec3:
     x, y, z = p
     lon = math.atan2(y, x)
     rho = math.hypot(x, y)
-    lat = math.atan2(z, rho * (1.0 - WGS84_E2))
-    for _ in range(6):  # fixed-point iteration: converges to < 1e-12 rad in 4-5 steps
+    # start from Bowring's (1976) closed form, within ~1e-15 rad near the surface: the
+    # fixed-point iteration then confirms it in one or two steps instead of four or five
+    th = math.atan2(z * WGS84_A_M, rho * WGS84_B_M)
+    st, ct = math.sin(th), math.cos(th)
+    lat = math.atan2(z + WGS84_EP2 * WGS84_B_M * st * st * st, rho - WGS84_E2 * WGS84_A_M * ct * ct * ct)
+    for _ in range(6):  # fixed-point iteration: from a coarse start it converges in 4-5 steps
         sl = math.sin(lat)
         n = WGS84_A_M / math.sqrt(1.0 - WGS84_E2 * sl * sl)
         nxt = math.atan2(z + WGS84_E2 * n * sl, rho)
@@ -308,10 +314,11 @@ def _home_frame(lat_deg: float, lon_deg: float, alt_m: float) -> tuple[Vec3, Mat
 
 def ned_to_geodetic(ned_m: Vec3, home: Vec3) -> Vec3:
     """(lat_deg, lon_deg, alt_m) of a local NED point around home (lat, lon, alt)."""
-    h, m = _home_frame(float(home[0]), float(home[1]), float(home[2]))
-    # ECEF offset = Mᵀ ned (M is orthonormal)
-    d = tuple(m[0][i] * ned_m[0] + m[1][i] * ned_m[1] + m[2][i] * ned_m[2] for i in range(3))
-    return _ecef_to_geodetic((h[0] + d[0], h[1] + d[1], h[2] + d[2]))
+    h, (m0, m1, m2) = _home_frame(home[0], home[1], home[2])
+    n, e, d = ned_m
+    # ECEF = home + Mᵀ ned (M is orthonormal); unrolled: telemetry converts ~55 times a second
+    return _ecef_to_geodetic((h[0] + (m0[0] * n + m1[0] * e + m2[0] * d), h[1] + (m0[1] * n + m1[1] * e + m2[1] * d),
+                              h[2] + (m0[2] * n + m1[2] * e + m2[2] * d)))
 
 
 # ---------------------------------------------------------------- vectorised (logs)

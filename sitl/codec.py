@@ -405,7 +405,7 @@ def ftp_nak(request_payload: Sequence[int], target_system: int, target_component
 
 
 def heading_cdeg(yaw_rad: float) -> int:
-    return int(round(math.degrees(yaw_rad) * 100.0)) % 36000
+    return round(math.degrees(yaw_rad) * 100.0) % 36000  # round() of a float is an int
 
 
 def gps_raw_int(time_us: int, s: VehicleState, home: frames.Vec3, offset_ned_m: frames.Vec3) -> Msg:

@@ -27,7 +27,6 @@ if TYPE_CHECKING:  # the composer reads the emulator's state; it never drives it
 ATTITUDE_TARGET_MASK = codec.ATT_IGNORE_ROLL_RATE | codec.ATT_IGNORE_PITCH_RATE
 IMU_FIELDS_UPDATED = 0x1FFF  # HIGHRES_IMU: acc, gyro, mag, pressures, altitude, temperature
 IMU_TEMPERATURE_C = 25.0
-NO_REPR_OFFSET = (0.0, 0.0, 0.0, 0.0)  # ATTITUDE_QUATERNION.repr_offset_q: none
 
 
 # ---------------------------------------------------------------- the 50 Hz and 10 Hz messages, wire order
@@ -38,7 +37,7 @@ def attitude(ms: int, s: VehicleState, e: frames.Vec3) -> tuple:
 
 def attitude_quaternion(ms: int, s: VehicleState) -> tuple:
     q, w = s.q_wxyz, s.omega_frd_rad_s
-    return (ms, q[0], q[1], q[2], q[3], w[0], w[1], w[2], *NO_REPR_OFFSET)
+    return (ms, q[0], q[1], q[2], q[3], w[0], w[1], w[2], 0.0, 0.0, 0.0, 0.0)  # repr_offset_q: none
 
 
 def local_position_ned(ms: int, s: VehicleState) -> tuple:
@@ -49,9 +48,9 @@ def local_position_ned(ms: int, s: VehicleState) -> tuple:
 def global_position_int(ms: int, s: VehicleState, e: frames.Vec3, home: frames.Vec3) -> tuple:
     lat, lon, alt = frames.ned_to_geodetic(s.pos_ned_m, home)
     v = s.vel_ned_m_s
-    return (ms, int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000.0)),
-            int(round(-s.pos_ned_m[2] * 1000.0)), int(round(v[0] * 100.0)), int(round(v[1] * 100.0)),
-            int(round(v[2] * 100.0)), codec.heading_cdeg(e[2]))
+    # round() of a float (numpy's too) is already an int
+    return (ms, round(lat * 1e7), round(lon * 1e7), round(alt * 1000.0), round(-s.pos_ned_m[2] * 1000.0),
+            round(v[0] * 100.0), round(v[1] * 100.0), round(v[2] * 100.0), codec.heading_cdeg(e[2]))
 
 
 def highres_imu(us: int, s: VehicleState, alt_amsl_m: float, gyro_noise: frames.Vec3,
