@@ -11,6 +11,8 @@ Sources, in the order they are trusted:
    height) with the thrust command below what the vehicle flies at, is ground contact;
    the rest of the armed time is airborne. Without an accelerometer the height is the
    quiet signal. A log with no such stretch never touched the ground: airborne throughout.
+   With a height, each airborne stretch next to a rest then starts where the height leaves
+   that rest's ground level and ends where it returns to it (motors spooling on the ground).
 3. `thrust_vs_hover`: no accelerometer, no height, but a thrust command and an identified
    hover thrust (a model): airborne where the command gives at least half the weight.
 
@@ -43,6 +45,7 @@ REST_NOISE_FACTOR = 3.0
 # The noise floor is this percentile of the windows' spreads, not the minimum: a log that
 # repeats samples (dropouts, quantised values) has windows of zero spread.
 NOISE_FLOOR_PERCENTILE = 1.0
+MAD_TO_SD = 1.4826  # median absolute deviation -> standard deviation of a normal distribution
 # Thrust source: airborne while the command gives at least this fraction of the weight. A
 # vehicle below half its weight falls at more than g/2, which no controlled flight holds
 # for long; idle on the ground sits far below it (thrust grows ~ with the square of the
@@ -174,4 +177,65 @@ def _from_rest(log: FlightLog, armed: list[Interval], quiet_name: str, hover: fl
     if not ground:
         return Airborne(tuple(air), "no_ground_contact",
                         f"no stretch at rest on the ground ({'; '.join(why)}): airborne throughout the armed time")
+    if log.has("z_ned_m"):
+        air, said = _at_ground_level(log.series["z_ned_m"], ground, air)
+        if said:
+            why.append(said)
     return Airborne(tuple(air), "at_rest", "on the ground where " + "; ".join(why))
+
+
+def _at_ground_level(z, ground: list[Interval], air: list[Interval]) -> tuple[list[Interval], str]:
+    """Lift-off and touch-down from the height: the motors spool up before a take-off and
+    down after a landing while the ground still carries the vehicle (not quiet, command
+    rising past half the hover), so each airborne stretch next to a rest starts where the
+    height first leaves that rest's ground level and ends where it last does. "Leaves" is
+    by more than the height's own spread: the larger of the quietest second in flight (the
+    height hold's wander) and REST_NOISE_FACTOR x its spread at rest (the sensor's)."""
+    t, v = z.t_s, z.v
+    if t.size < 3:
+        return air, ""
+    sd = window_stats(t, v, REST_WINDOW_S, 0.0)[1]
+    inside = np.zeros(t.size, bool)
+    for a, b in air:  # windows wholly in the air
+        inside |= (t >= a + REST_WINDOW_S) & (t <= b)
+    flying = sd[inside & np.isfinite(sd)]
+    if flying.size < 3:
+        return air, ""
+    wander = float(np.percentile(flying, NOISE_FLOOR_PERCENTILE))
+    tol = 2.0 * float(np.median(np.diff(t)))  # a ground stretch ends within a sample or two of the flight
+    out, bands = [], []
+
+    def level(g: Interval) -> tuple[float, float] | None:
+        """Ground level and band of a rest: median and MAD, as a barometer's height jumps when
+        the rotors stop (prop wash) in the first samples of the rest after a landing."""
+        m = (t >= g[0]) & (t <= g[1])
+        if m.sum() < 3:
+            return None
+        med = float(np.median(v[m]))
+        spread = MAD_TO_SD * float(np.median(np.abs(v[m] - med)))
+        return med, max(wander, REST_NOISE_FACTOR * spread)
+
+    def clear(a: float, b: float, lv: tuple[float, float]) -> list[Interval]:
+        """Stretches of [a, b] held above the ground level for a whole rest window: a noisy
+        sample, or a barometer's wander in the rotors' wash, past the band is not a lift-off."""
+        m = (t >= a) & (t <= b)
+        return [iv for iv in intervals_from_mask(t[m], lv[0] - v[m] > lv[1])  # NED: up is -z
+                if iv[1] - iv[0] >= REST_WINDOW_S]
+
+    for a, b in air:
+        before = [g for g in ground if abs(g[1] - a) <= tol]
+        after = [g for g in ground if abs(g[0] - b) <= tol]
+        if before and (lv := level(before[-1])) is not None:
+            up = clear(a, b, lv)
+            a = up[0][0] if up else b
+            bands.append(lv[1])
+        if after and (lv := level(after[0])) is not None:
+            up = clear(a, b, lv)
+            b = up[-1][1] if up else a
+            bands.append(lv[1])
+        if b - a >= REST_WINDOW_S / 2:
+            out.append((a, b))
+    if not bands:
+        return air, ""
+    return out, (f"lift-off and touch-down where the height leaves the ground level by more than "
+                 f"{max(bands):.3g} m (its spread)")

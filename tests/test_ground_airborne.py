@@ -14,7 +14,7 @@ G = 9.80665
 
 
 def _flight(hover: float, seed: int = 0, takeoff_s: float = 3.0, land_s: float = 17.0, rate_hz: float = 200.0,
-            start_in_air: bool = False, idle_vibration_m_s2: float = 0.0) -> FlightLog:
+            start_in_air: bool = False, idle_vibration_m_s2: float = 0.0, spool_s: float = 0.0) -> FlightLog:
     """On the ground (throttle at idle), take-off, manoeuvres, landing, ground again.
 
     In the air the specific force follows the thrust (f_z = -g u / hover) and the attitude
@@ -26,6 +26,9 @@ def _flight(hover: float, seed: int = 0, takeoff_s: float = 3.0, land_s: float =
     # the pilot's throttle: idle at 30 % of hover on the ground, around hover in the air
     u = np.where(air, hover * (1.0 + 0.15 * np.sin(2 * np.pi * 0.4 * t) + 0.05 * rng.normal(size=t.size)),
                  0.3 * hover)
+    if spool_s > 0:  # the rotors spool up to hover on the ground before lift-off, and down after touch-down
+        ramp = np.clip(1.0 - np.where(t < takeoff_s, takeoff_s - t, t - land_s) / spool_s, 0.0, 1.0)
+        u = np.where(air, u, hover * (0.3 + 0.7 * ramp))
     fz = np.where(air, -G * u / hover, -G) + rng.normal(0.0, 0.02, t.size)
     # motors idling on the ground (armed, before take-off and after landing) shake the IMU
     fz += np.where(~air & (t > 1.0), idle_vibration_m_s2 * np.sin(2 * np.pi * 0.37 * rate_hz * t), 0.0)
@@ -61,6 +64,15 @@ def test_idling_on_the_ground_is_not_flight():
     # but with a third of the hover command |f| stays at g: the ground carries the weight
     (t0, t1), = detect(_flight(0.25, seed=4, idle_vibration_m_s2=1.5)).intervals_s
     assert t0 == pytest.approx(3.0, abs=0.2) and t1 == pytest.approx(17.0, abs=0.2)
+
+
+@pytest.mark.parametrize("hover", [0.10, 0.70])
+def test_spooling_up_on_the_ground_is_not_flight(hover):
+    # for a second before lift-off and after touch-down the command rises past half the hover
+    # and the motors shake the IMU while the ground still carries the vehicle: the height,
+    # still at the ground level, says it has not left
+    (t0, t1), = detect(_flight(hover, seed=5, idle_vibration_m_s2=1.5, spool_s=1.0)).intervals_s
+    assert t0 == pytest.approx(3.0, abs=0.1) and t1 == pytest.approx(17.0, abs=0.1)
 
 
 def test_landed_state_wins():
@@ -108,3 +120,12 @@ def test_shipped_logs(shared_data):
     own = log.meta.pop("airborne_intervals_s")
     (t0, t1), = detect(log).intervals_s
     assert own[0][0] - 2.0 < t0 < own[0][0] and own[0][1] < t1 < own[0][1] + 2.0
+    # the dataset's raw layout: the rotors spool up from 2.02 s with the command past half its
+    # in-flight median; Vicon puts the lift-off at ~2.9 s (the height 1 mm up at 2.85 s, 7 mm
+    # at 3.0 s) and the touch-down at ~23.0 s
+    log = read_log(shared_data / "real" / "nanobench_raw" / "B3_figure8_fast_rep1.csv.gz")
+    a = detect(log)
+    (t0, t1), = a.intervals_s
+    t_first = log.t_range_s[0]
+    assert 2.8 < t0 - t_first < 3.05 and 22.9 < t1 - t_first < 23.3, a
+    assert "height leaves the ground level" in a.detail

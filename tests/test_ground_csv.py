@@ -26,14 +26,15 @@ def test_px4_s250aq(shared_data):
     assert manual[0].t_start_s == pytest.approx(0.0) and manual[0].t_end_s == pytest.approx(278.8, abs=0.1)
     assert all(s.armed for s in log.segments)
     # no landing detector in the file: airborne time comes from the data (the accelerometer
-    # at rest on the ground). The throttle leaves idle at 4.1 s, but the vehicle (hover
-    # ~0.37) still rests, attitude constant, until the command nears its weight (~0.2 at
-    # 4.6 s); it is back at rest within a second of the throttle's return at 307.7 s
+    # at rest on the ground, then the height). The throttle leaves idle at 4.1 s and passes
+    # half the hover (~0.37) at 4.6 s, but the ground carries the vehicle (|f| = g, the
+    # barometer at its ground level) until |f| rises past g at ~6.2 s and the barometer
+    # climbs; it is back at rest within a second of the throttle's return at 307.7 s
     assert "airborne_intervals_s" not in log.meta
     air_found = detect(log)
     assert air_found.source == "at_rest"
     (a, b), = air_found.intervals_s
-    assert 4.1 < a < 5.2 and 307.0 < b < 308.7
+    assert 5.9 < a < 6.6 and 307.0 < b < 308.7
     # hover: FRD accelerometer reads about -g on z
     fz = log.series["fz_frd_m_s2"]
     air = (fz.t_s > 10) & (fz.t_s < 270)

@@ -42,20 +42,30 @@ def test_real_flight_end_to_end(case, shared_data, tmp_path):
 
 
 def test_a_thrust_map_hovering_where_the_vehicle_never_flew_is_not_flown(shared_data, tmp_path):
-    """nanobench figure-8 with a FOPDT thrust through zero: its hover (0.60) is far from the
-    command the vehicle flew at (median 0.935). Forced (--thrust pm) fit refuses with the
-    reason; by default the base's thrust shape is kept, stretched to hover at the flown command."""
+    """nanobench figure-8 with the rotors' spool-up on the ground kept in (--no-airborne from
+    2 s, where the command jumps to 0.55 with the vehicle still resting): a FOPDT thrust
+    fitted through it hovers at ~0.69, far from the command the vehicle flew at (median
+    0.933). Forced (--thrust pm) fit refuses with the reason; by default the base's thrust
+    shape is kept, stretched to hover at the flown command. Airborne time found from the
+    data leaves the spool-up out (lift-off from the height), and the same fit hovers where
+    the vehicle flew."""
     from models.loader import load_model
 
     log = str(shared_data / "real" / "nanobench_raw" / "B3_figure8_fast_rep1.csv.gz")
-    args = [log, "--airborne", "--half", "first", "--thrust-pm", "fopdt", "--roll", "pm", "--pitch", "pm", "--quiet"]
+    fopdt = ["--thrust-pm", "fopdt", "--roll", "pm", "--pitch", "pm", "--quiet"]
+    args = [log, "--no-airborne", "--window", "2:12", *fopdt]
     forced = tmp_path / "forced.yaml"
     rc, so, se = ident_real._cli(["fit", *args, "--thrust", "pm", "--out", str(forced)])
-    assert rc == 1 and "refused" in se and "the vehicle flew at 0.935" in se, se
+    assert rc == 1 and "refused" in se and "the vehicle flew at 0.93" in se, se
     assert not forced.exists()
     auto = tmp_path / "auto.yaml"
     rc, so, se = ident_real._cli(["fit", *args, "--out", str(auto), "--json"])
     assert rc == 0, se
     js = json.loads(so.strip().splitlines()[-1])
-    assert "thrust" in js["kept_from_base"] and "the flown 0.935" in js["kept_from_base"]["thrust"]["source"]
-    assert load_model(auto).hover_thrust_norm == pytest.approx(0.935, abs=0.005)
+    assert "thrust" in js["kept_from_base"] and "the flown 0.93" in js["kept_from_base"]["thrust"]["source"]
+    assert load_model(auto).hover_thrust_norm == pytest.approx(0.933, abs=0.005)
+    airborne = tmp_path / "airborne.yaml"
+    rc, so, se = ident_real._cli(["fit", log, "--airborne", "--half", "first", *fopdt, "--thrust", "pm",
+                                  "--out", str(airborne)])
+    assert rc == 0, se
+    assert load_model(airborne).hover_thrust_norm == pytest.approx(0.935, abs=0.01)
