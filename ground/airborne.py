@@ -225,13 +225,13 @@ def _at_ground_level(z, ground: list[Interval], air: list[Interval]) -> tuple[li
     for a, b in air:
         before = [g for g in ground if abs(g[1] - a) <= tol]
         after = [g for g in ground if abs(g[0] - b) <= tol]
-        if before and (lv := level(before[-1])) is not None:
-            up = clear(a, b, lv)
-            a = up[0][0] if up else b
+        # a height that never clears its band (a low hop, a GPS height) cannot place the
+        # lift-off: the accelerometer's edge stands
+        if before and (lv := level(before[-1])) is not None and (up := clear(a, b, lv)):
+            a = up[0][0]
             bands.append(lv[1])
-        if after and (lv := level(after[0])) is not None:
-            up = clear(a, b, lv)
-            b = up[-1][1] if up else a
+        if after and (lv := level(after[0])) is not None and (up := clear(a, b, lv)):
+            b = up[-1][1]
             bands.append(lv[1])
         if b - a >= REST_WINDOW_S / 2:
             out.append((a, b))

@@ -14,7 +14,8 @@ G = 9.80665
 
 
 def _flight(hover: float, seed: int = 0, takeoff_s: float = 3.0, land_s: float = 17.0, rate_hz: float = 200.0,
-            start_in_air: bool = False, idle_vibration_m_s2: float = 0.0, spool_s: float = 0.0) -> FlightLog:
+            start_in_air: bool = False, idle_vibration_m_s2: float = 0.0, spool_s: float = 0.0,
+            climb_m: float = 2.0, height_noise_m: float = 2e-3) -> FlightLog:
     """On the ground (throttle at idle), take-off, manoeuvres, landing, ground again.
 
     In the air the specific force follows the thrust (f_z = -g u / hover) and the attitude
@@ -35,8 +36,8 @@ def _flight(hover: float, seed: int = 0, takeoff_s: float = 3.0, land_s: float =
     roll = np.where(air, 0.05 * np.sin(2 * np.pi * 0.7 * t), 0.0) + rng.normal(0.0, 1e-3, t.size)
     fy = np.where(air, G * np.sin(roll), 0.0) + rng.normal(0.0, 0.02, t.size)
     fx = rng.normal(0.0, 0.02, t.size)
-    climb = np.clip(np.minimum(t - takeoff_s, land_s - t), 0.0, 2.0) if not start_in_air else np.full(t.size, 1.0)
-    z = -np.where(air, climb, 0.0) + rng.normal(0.0, 2e-3, t.size)
+    climb = np.clip(np.minimum(t - takeoff_s, land_s - t), 0.0, climb_m) if not start_in_air else np.full(t.size, 1.0)
+    z = -np.where(air, climb, 0.0) + rng.normal(0.0, height_noise_m, t.size)
     series = {"thrust_ref_norm": Series(t, u), "fx_frd_m_s2": Series(t, fx), "fy_frd_m_s2": Series(t, fy),
               "fz_frd_m_s2": Series(t, fz), "roll_rad": Series(t, roll), "pitch_rad": Series(t, 0.0 * t),
               "z_ned_m": Series(t[::4], z[::4])}
@@ -73,6 +74,15 @@ def test_spooling_up_on_the_ground_is_not_flight(hover):
     # still at the ground level, says it has not left
     (t0, t1), = detect(_flight(hover, seed=5, idle_vibration_m_s2=1.5, spool_s=1.0)).intervals_s
     assert t0 == pytest.approx(3.0, abs=0.1) and t1 == pytest.approx(17.0, abs=0.1)
+
+
+def test_a_height_too_noisy_to_clear_the_ground_leaves_the_accelerometer_edges():
+    # a GPS-grade height (0.5 m noise) on a 1 m flight never clears its band: it cannot place
+    # the lift-off, so the accelerometer's edges stand (never a flight thrown away)
+    a = detect(_flight(0.4, seed=6, climb_m=1.0, height_noise_m=0.5))
+    (t0, t1), = a.intervals_s
+    assert t0 == pytest.approx(3.0, abs=0.2) and t1 == pytest.approx(17.0, abs=0.2)
+    assert "height leaves" not in a.detail
 
 
 def test_landed_state_wins():
