@@ -45,7 +45,13 @@ class Uniform:
 
     @property
     def dt_s(self) -> float:
-        return float(self.t_s[1] - self.t_s[0]) if len(self.t_s) > 1 else 0.0
+        if len(self.t_s) < 2:
+            return 0.0
+        step = float(self.t_s[1] - self.t_s[0])
+        rate = self.meta.get("rate_hz")
+        if rate and abs(step * rate - 1.0) < 1e-6:  # the grid's own step, not a difference of two of its times
+            return 1.0 / float(rate)
+        return step
 
     @property
     def columns(self) -> dict[str, np.ndarray]:  # the align.AlignedSegment spelling

@@ -47,7 +47,8 @@ def check_document(doc: Any, source: str, kind: str | Iterable[str] | None = Non
 
 
 def dump_document(doc: dict[str, Any], path: str | Path) -> None:
-    Path(path).write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
+    # UTF-8 as read: notes keep their ± and µ instead of \xB1 escapes
+    Path(path).write_text(yaml.safe_dump(doc, sort_keys=False, allow_unicode=True), encoding="utf-8")
 
 
 class Fields:

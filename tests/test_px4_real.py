@@ -62,3 +62,30 @@ def test_bundled_default_reproduces_the_flight(halves):
     assert 0.3 < model.hover_thrust_norm < 0.42
     rep = validate(model, halves[1], table2=False)
     assert rep.table1["roll"]["pm"]["fit_pct"] > 90 and rep.table1["yaw_rate"]["pm"]["fit_pct"] > 80
+
+
+def test_the_bundled_default_is_what_its_tool_makes(halves, tmp_path):
+    # the model file's notes name the command that made it: running it again gives the same
+    # model (the airborne time, the fits and the flags all come from the data alone)
+    import sys
+
+    import yaml
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
+    import make_default_model
+    from models.loader import DATA_DIR
+
+    out = tmp_path / "default.yaml"
+    assert make_default_model.main([str(SHARED_DATA / PX4), "--out", str(out)]) == 0
+    made, shipped = yaml.safe_load(out.read_text()), yaml.safe_load((DATA_DIR / "hybrid_default.yaml").read_text())
+    assert made["notes"] == shipped["notes"]
+
+    def numbers(d, at=""):
+        if isinstance(d, dict):
+            return {k: v for key, sub in d.items() for k, v in numbers(sub, f"{at}.{key}").items()}
+        return {at: d}
+
+    got, want = numbers(made), numbers(shipped)
+    assert got.keys() == want.keys()
+    for k, v in want.items():
+        assert got[k] == (pytest.approx(v, rel=1e-9, abs=1e-12) if isinstance(v, float) else v), k

@@ -31,7 +31,7 @@ def fit_args(csv: str, out: str) -> list[str]:
             "--roll", "pm", "--pitch", "pm", "--yaw-rate", "pm", "--thrust", "pm", "--thrust-pm", "static",
             "--mass-kg", "0.5", "--tilt-max-deg", "35", "--yaw-rate-max-deg-s", "120", "--name", "px4_s250aq",
             "--notes", "Identified from px4_s250aq_2016-12-13.csv.gz (kd0aij/impulse-response, GPL-3.0 data, not "
-            "shipped), MANUAL airborne 4.1-278.8 s, by tools/make_default_model.py = mavquad fit ... --mode MANUAL --airborne --window 0:278.8 "
+            "shipped), its airborne MANUAL time to 278.8 s (airborne found from the data), by tools/make_default_model.py = mavquad fit ... --mode MANUAL --airborne --window 0:278.8 "
             "--rate-hz 100 --roll pm --pitch pm --yaw-rate pm --thrust pm --mass-kg 0.5 "
             "--tilt-max-deg 35 --yaw-rate-max-deg-s 120. Thrust is -m f_z with m = 0.5 kg chosen (the log has "
             "no thrust); no GPS/mocap, so translation is pure kinematics without drag."]
