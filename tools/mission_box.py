@@ -103,21 +103,56 @@ class Vehicle:
             if (self.sim_ms - start) / 1000 > sim_s or time.monotonic() - t0 > self.wall_timeout_s:
                 raise TimeoutError(f"no {type_} within {sim_s} s")
 
-    def command(self, cmd: int, *p: float) -> int:
+    def home(self, tries: int = 5, sim_s: float = 2.0):
+        """HOME_POSITION, asked for (REQUEST_MESSAGE) again while none comes back: a reply lost
+        on UDP (a client reading a lockstep run falls behind and its socket drops) is asked
+        for again, as a GCS does, instead of waiting for the 0.2 Hz stream."""
+        for attempt in range(tries):
+            self.m.mav.command_long_send(*self.target, M.MAV_CMD_REQUEST_MESSAGE, 0,
+                                         M.MAVLINK_MSG_ID_HOME_POSITION, 0, 0, 0, 0, 0, 0)
+            try:
+                return self.wait("HOME_POSITION", sim_s=sim_s)
+            except TimeoutError:
+                if attempt == tries - 1:
+                    raise
+
+    def command(self, cmd: int, *p: float, tries: int = 3, sim_s: float = 2.0) -> int:
+        """COMMAND_LONG, sent again with `confirmation` counted up while no COMMAND_ACK comes
+        back (the MAVLink command protocol's retransmission)."""
         p = list(p) + [0.0] * (7 - len(p))
-        self.m.mav.command_long_send(*self.target, cmd, 0, *p)
-        return self.wait("COMMAND_ACK", lambda a: a.command == cmd, sim_s=5).result
+        for confirmation in range(tries):
+            self.m.mav.command_long_send(*self.target, cmd, confirmation, *p)
+            try:
+                return self.wait("COMMAND_ACK", lambda a: a.command == cmd, sim_s=sim_s).result
+            except TimeoutError:
+                if confirmation == tries - 1:
+                    raise
 
     def set_mode(self, ardupilot_mode: int, px4_main: int, px4_sub: int = 0) -> int:
         if self.px4:
             return self.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, px4_main, px4_sub)
         return self.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, ardupilot_mode)
 
-    def upload(self, items: list[tuple]) -> None:
-        """items: (frame, command, p1, p2, p3, p4, x, y, z) in MISSION_ITEM_INT units."""
-        self.m.mav.mission_count_send(*self.target, len(items), M.MAV_MISSION_TYPE_MISSION)
+    def upload(self, items: list[tuple], tries: int = 5, step_s: float = 1.5) -> None:
+        """items: (frame, command, p1, p2, p3, p4, x, y, z) in MISSION_ITEM_INT units. The
+        vehicle drives the transfer (it asks for each item, and asks again on its own
+        timeout); when nothing comes back for step_s, MISSION_COUNT goes again and the
+        transfer starts over, as the mission protocol has the GCS do."""
+        def count() -> None:
+            self.m.mav.mission_count_send(*self.target, len(items), M.MAV_MISSION_TYPE_MISSION)
+
+        count()
+        silent = 0
         while True:
-            msg = self.wait_any(("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"))
+            try:
+                msg = self.wait_any(("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"), sim_s=step_s)
+            except TimeoutError:
+                silent += 1
+                if silent >= tries:
+                    raise
+                count()
+                continue
+            silent = 0
             if msg.get_type() == "MISSION_ACK":
                 if msg.type != M.MAV_MISSION_ACCEPTED:
                     raise RuntimeError(f"mission rejected: MAV_MISSION_RESULT {msg.type}")
@@ -138,8 +173,7 @@ class Vehicle:
 def fly_box(connect: str, alt_m: float = 5.0, side_m: float = 10.0, hold_s: float = 2.0,
             signing_key: bytes | None = None) -> dict:
     v = Vehicle(connect, signing_key=signing_key)
-    v.m.mav.command_long_send(*v.target, M.MAV_CMD_REQUEST_MESSAGE, 0, 242, 0, 0, 0, 0, 0, 0)
-    home = v.wait("HOME_POSITION", sim_s=10)
+    home = v.home()
     lat0, lon0, alt0 = home.latitude / 1e7, home.longitude / 1e7, home.altitude / 1000
     box = [(side_m, 0.0), (side_m, side_m), (0.0, side_m), (0.0, 0.0)]
     rel = M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT

@@ -105,8 +105,7 @@ def connect(url: str, tlog: str | None, alt_m: float) -> AttitudeFlight:
     v = AttitudeFlight(url)
     if tlog:
         v.log_to(tlog)
-    v.m.mav.command_long_send(*v.target, M.MAV_CMD_REQUEST_MESSAGE, 0, 242, 0, 0, 0, 0, 0, 0)
-    home = v.wait("HOME_POSITION", sim_s=10)
+    home = v.home()
     v.home_amsl, v.home_latlon = home.altitude / 1000, (home.latitude, home.longitude)
     if not v.px4:  # ArduPilot: make SET_ATTITUDE_TARGET thrust a thrust, not a climb rate (GUID_OPTIONS bit 3)
         v.m.mav.param_set_send(*v.target, b"GUID_OPTIONS", 8, M.MAV_PARAM_TYPE_INT32)

@@ -139,8 +139,7 @@ def fly_missions(port: int, stop: threading.Event, out: dict, rng: random.Random
         for name in UNNEEDED:
             v.m.mav.command_long_send(*v.target, M.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
                                       getattr(M, f"MAVLINK_MSG_ID_{name}"), -1, 0, 0, 0, 0, 0)
-        v.m.mav.command_long_send(*v.target, M.MAV_CMD_REQUEST_MESSAGE, 0, 242, 0, 0, 0, 0, 0, 0)
-        home = v.wait("HOME_POSITION", sim_s=10)
+        home = v.home()
         v.drain_backlog()
         v.drops_at_watch, v.watching = udp_drops(v.local_port), True
         lat0, lon0, alt0 = home.latitude / 1e7, home.longitude / 1e7, home.altitude / 1000
