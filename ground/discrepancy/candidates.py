@@ -46,6 +46,19 @@ class Context:
         d = self.data
         self.rot = frames.rot_from_euler_array(d.euler_rad)  # body -> NED per sample
         self.q = frames.quat_from_euler_array(d.euler_rad)
+        self._force_points: list | None = None
+
+    def force_points(self) -> list:
+        """Per used sample: the effect context, the model's thrust acceleration and the body z
+        axis in NED. Built once: a force effect's fit evaluates it ~60 times per parameter set."""
+        if self._force_points is None:
+            d, p = self.data, self.pred
+            pos = np.nan_to_num(d.pos_ned_m, nan=-1e3) - np.array([0.0, 0.0, d.ground_z_ned_m])
+            pos, vel = pos[self.idx].tolist(), np.nan_to_num(d.vel_ned_m_s)[self.idx].tolist()
+            q, a_t, z = self.q[self.idx].tolist(), p.thrust_acc_m_s2[self.idx].tolist(), self.rot[self.idx, :, 2].tolist()
+            self._force_points = [(E.EffectContext(tuple(pos[j]), tuple(vel[j]), tuple(q[j]), a_t[j]), a_t[j], z[j])
+                                  for j in range(self.idx.size)]
+        return self._force_points
 
 
 def _thrust_axis_delta(ctx: Context, d_thrust_acc: np.ndarray) -> np.ndarray:
@@ -75,18 +88,16 @@ def delta(effect: E.Effect, ctx: Context) -> np.ndarray:
     idx = ctx.idx
     if effect.has_force:
         out = np.zeros((idx.size, 6))
-        pos = np.nan_to_num(d.pos_ned_m, nan=-1e3)
-        pos = pos - np.array([0.0, 0.0, d.ground_z_ned_m])
-        vel = np.nan_to_num(d.vel_ned_m_s)
-        for j, k in enumerate(idx):
-            q = tuple(ctx.q[k])
-            a_t = float(p.thrust_acc_m_s2[k])
-            c = E.EffectContext(tuple(pos[k]), tuple(vel[k]), q, a_t)
-            scale, acc = E.apply_forces((effect,), c)
-            r = ctx.rot[k]
-            out[j, 3:6] = acc
-            if scale != 1.0:
-                out[j, 3:6] += -r[:, 2] * (scale - 1.0) * a_t
+        accs = []
+        effects = (effect,)
+        for c, a_t, z in ctx.force_points():
+            scale, acc = E.apply_forces(effects, c)
+            if scale != 1.0:  # the thrust scaled along the body z axis
+                acc = (acc[0] + -z[0] * (scale - 1.0) * a_t, acc[1] + -z[1] * (scale - 1.0) * a_t,
+                       acc[2] + -z[2] * (scale - 1.0) * a_t)
+            accs.append(acc)
+        if accs:
+            out[:, 3:6] = accs
         return out
     g = GRAVITY_M_S2
     uh = ctx.hover_thrust_norm
