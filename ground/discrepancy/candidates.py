@@ -55,7 +55,8 @@ class Context:
             d, p = self.data, self.pred
             pos = np.nan_to_num(d.pos_ned_m, nan=-1e3) - np.array([0.0, 0.0, d.ground_z_ned_m])
             pos, vel = pos[self.idx].tolist(), np.nan_to_num(d.vel_ned_m_s)[self.idx].tolist()
-            q, a_t, z = self.q[self.idx].tolist(), p.thrust_acc_m_s2[self.idx].tolist(), self.rot[self.idx, :, 2].tolist()
+            q, a_t = self.q[self.idx].tolist(), p.thrust_acc_m_s2[self.idx].tolist()
+            z = self.rot[self.idx, :, 2].tolist()
             self._force_points = [(E.EffectContext(tuple(pos[j]), tuple(vel[j]), tuple(q[j]), a_t[j]), a_t[j], z[j])
                                   for j in range(self.idx.size)]
         return self._force_points
