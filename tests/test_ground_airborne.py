@@ -139,3 +139,22 @@ def test_shipped_logs(shared_data):
     t_first = log.t_range_s[0]
     assert 2.8 < t0 - t_first < 3.05 and 22.9 < t1 - t_first < 23.3, a
     assert "height leaves the ground level" in a.detail
+
+
+def test_against_px4s_land_detector(shared_data):
+    # PX4's own land detector (vehicle_land_detected) taken out of the log: the data put the
+    # flight inside its airborne time, lifting off once the command nears the hover (PX4
+    # reports the take-off as the throttle comes up), and find the touch-and-go at ~104 s
+    # that the detector missed: command 0.15 (40 % of hover), |f| at g with vz ~ 0
+    from ground.readers import read_log
+
+    log = read_log(shared_data / "real" / "px4_aquaquad_2016-09-17_topics")
+    (own_t0, own_t1), = log.meta.pop("airborne_intervals_s")
+    a = detect(log)
+    assert a.source == "at_rest"
+    t0 = log.t_range_s[0]
+    ivs = [(x - t0, y - t0) for x, y in a.intervals_s]
+    own_t0, own_t1 = own_t0 - t0, own_t1 - t0
+    assert own_t0 < ivs[0][0] < own_t0 + 1.5 and own_t1 - 1.0 < ivs[-1][1] <= own_t1 + 0.5
+    assert any(b < 104.2 < c for (_, b), (c, _) in zip(ivs, ivs[1:]))  # on the ground at 104.2 s
+    assert sum(y - x for x, y in ivs) > 0.95 * (own_t1 - own_t0)
