@@ -49,7 +49,7 @@ class Uniform:
             return 0.0
         step = float(self.t_s[1] - self.t_s[0])
         rate = self.meta.get("rate_hz")
-        if rate and abs(step * rate - 1.0) < 1e-6:  # the grid's own step, not a difference of two of its times
+        if rate and abs(step * rate - 1.0) <= SAMPLE_TIME_RTOL:  # the grid's own step, not a difference of two of its times
             return 1.0 / float(rate)
         return step
 
