@@ -84,8 +84,11 @@ def load_script(path: str | Path, system_id: int) -> list[ScriptEvent]:
 
 
 def _finite_state(s: VehicleState) -> bool:
-    # one NaN/inf anywhere makes the sum non-finite (so does a blow-up past 1e308: also a reset)
-    return math.isfinite(sum(s.pos_ned_m) + sum(s.vel_ned_m_s) + sum(s.q_wxyz) + sum(s.omega_frd_rad_s) + s.thrust_n)
+    # one NaN/inf anywhere makes the sum non-finite (so does a blow-up past 1e308: also a reset);
+    # spelled out, a third the cost of four sum() calls on the tick's path
+    p, v, q, w = s.pos_ned_m, s.vel_ned_m_s, s.q_wxyz, s.omega_frd_rad_s
+    return math.isfinite(p[0] + p[1] + p[2] + v[0] + v[1] + v[2] + q[0] + q[1] + q[2] + q[3] + w[0] + w[1] + w[2]
+                         + s.thrust_n)
 
 
 class Emulator:
@@ -140,6 +143,8 @@ class Emulator:
         self._stop = threading.Event()
         self.jitter_s: list[float] | None = None  # set to a list to record each tick's start lateness
         self.compose = Composer(self)
+        self._peers_src: list | None = None
+        self._peers_logged: list = []
 
     # ------------------------------------------------------------------ output
     def send(self, msg: Msg, peer=None) -> None:
@@ -288,8 +293,10 @@ class Emulator:
         if v.s.mode_changed:  # clients (MAVSDK) watch the heartbeat for mode changes: tell them now
             v.s.mode_changed = False  # (the first tick sends every stream, the HEARTBEAT included: telemetry.py)
             self._send_bytes(self.packer.pack(self.build("HEARTBEAT")), peers)
-        if self.log is not None:
-            peers = peers + [LOG_PEER]
+        if self.log is not None:  # one list per peer set, so the scheduler knows it by identity
+            if peers is not self._peers_src:
+                self._peers_src, self._peers_logged = peers, peers + [LOG_PEER]
+            peers = self._peers_logged
         due = self.sched.due_pairs(tick, peers)
         if due:
             self._send_telemetry(due)
@@ -297,21 +304,24 @@ class Emulator:
     def _send_telemetry(self, due) -> None:
         """Every due message composed from this tick's state (its Euler angles computed once),
         framed once however many peers it goes to, logged, and sent as one datagram per peer
-        (several if they pass MAX_DATAGRAM_BYTES): one sendto a tick, not one a message."""
-        v = self.vehicle
-        s = v.state
-        e = s.euler_rad
-        clk = self.clock
-        ms, us = clk.time_ms, clk.time_us
-        values = self.compose.values
+        (several if they pass MAX_DATAGRAM_BYTES): one sendto a tick, not one a message.
+        With a telemetry process (sitl/pump.py) the tick's state goes there instead, and it
+        composes, frames and sends the same bytes on the other core."""
+        n = self.compose.tick_state()
         packer = self.packer
+        pump = self.link.pump if packer.fast else None
+        if pump is not None:
+            pump.telemetry(due, n, self.compose, packer.wire)
+            return
+        values = self.compose.values
         frame = packer.wire.pack_values if packer.fast else None  # unsigned MAVLink 2: straight to the layouts
+        rotors = n.s.rotor_rad_s
         out: dict = {}
         logged: list[bytes] = []
         for name, to in due:
-            if name == "SERVO_OUTPUT_RAW" and not s.rotor_rad_s:
+            if name == "SERVO_OUTPUT_RAW" and not rotors:
                 continue
-            vals = values[name](v, s, e, ms, us)
+            vals = values[name](n)
             data = frame(name, vals) if frame is not None else packer.pack(self.compose.msg_of(name, vals))
             for p in to:
                 if p is LOG_PEER:

@@ -78,10 +78,13 @@ class Scheduler:
         self._custom: dict[tuple, set[str]] = {}  # entries a peer set itself (defaults don't touch)
         self._active: dict[tuple, list] = {}  # per peer: the enabled entries (rebuilt on change)
         self._cycles: dict[tuple, list] = {}  # peer set -> due pairs per tick of its cycle ([]: none kept)
+        self._last_peers: object = None
+        self._last_cyc: list = []
 
     def _changed(self) -> None:
         """A rate or the peer set changed: every cached cycle is stale."""
         self._cycles = {}
+        self._last_peers = None  # due_pairs' one-entry cache, by identity (see there)
 
     def interval_ticks(self, hz: float) -> int:
         if not hz > 0.0:
@@ -145,11 +148,17 @@ class Scheduler:
 
     def due_pairs(self, tick: int, peers: Iterable) -> tuple[tuple[str, tuple], ...]:
         """What `due` gives, as ((name, peers), ...) in the same order, from the peer set's
-        cycle: most ticks (7 of 8 at the defaults) have nothing due, and cost a lookup."""
-        key = tuple(peers)
-        cyc = self._cycles.get(key)
-        if cyc is None:
-            cyc = self._cycles[key] = self._cycle(key)
+        cycle: most ticks (7 of 8 at the defaults) have nothing due, and cost a lookup.
+        A link replaces its peer list when the set changes (never edits it in place), so the
+        same list object as last tick is the same set: no tuple to build and hash."""
+        if peers is self._last_peers:
+            cyc = self._last_cyc
+        else:
+            key = tuple(peers)
+            cyc = self._cycles.get(key)
+            if cyc is None:
+                cyc = self._cycles[key] = self._cycle(key)
+            self._last_peers, self._last_cyc = peers, cyc
         if not cyc:  # odd rates: no cycle worth keeping, computed tick by tick
             return tuple((n, tuple(to)) for n, to in self.due(tick, key).items())
         return cyc[tick % len(cyc)]

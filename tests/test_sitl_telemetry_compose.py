@@ -38,7 +38,7 @@ def test_values_and_named_message_frame_alike(model):
     for name in STREAM_NAMES:
         if name == "SERVO_OUTPUT_RAW" and not s.rotor_rad_s:
             continue
-        fast = WirePacker(1).pack_values(name, emu.compose.values[name](v, s, s.euler_rad, clk.time_ms, clk.time_us))
+        fast = WirePacker(1).pack_values(name, emu.compose.values[name](emu.compose.tick_state()))
         named = WirePacker(1).pack(name, emu.build(name).fields)
         assert fast == named, name
         assert _decoded(name, fast).keys() >= emu.build(name).fields.keys()
