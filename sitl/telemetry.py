@@ -79,6 +79,7 @@ class Scheduler:
         self._active: dict[tuple, list] = {}  # per peer: the enabled entries (rebuilt on change)
         self._cycles: dict[tuple, list] = {}  # peer set -> due pairs per tick of its cycle ([]: none kept)
         self._last_peers: object = None
+        self._last_key: tuple = ()
         self._last_cyc: list = []
 
     def _changed(self) -> None:
@@ -152,13 +153,13 @@ class Scheduler:
         A link replaces its peer list when the set changes (never edits it in place), so the
         same list object as last tick is the same set: no tuple to build and hash."""
         if peers is self._last_peers:
-            cyc = self._last_cyc
+            key, cyc = self._last_key, self._last_cyc
         else:
             key = tuple(peers)
             cyc = self._cycles.get(key)
             if cyc is None:
                 cyc = self._cycles[key] = self._cycle(key)
-            self._last_peers, self._last_cyc = peers, cyc
+            self._last_peers, self._last_key, self._last_cyc = peers, key, cyc
         if not cyc:  # odd rates: no cycle worth keeping, computed tick by tick
             return tuple((n, tuple(to)) for n, to in self.due(tick, key).items())
         return cyc[tick % len(cyc)]

@@ -10,6 +10,7 @@ A, B, LOG = ("127.0.0.1", 1), ("127.0.0.1", 2), ("tlog", 0)
 
 
 def _same(s: Scheduler, peers, ticks) -> int:
+    peers = list(peers)  # one list throughout, as a link keeps its peer list until the set changes
     n = 0
     for tick in ticks:
         want = tuple((name, tuple(to)) for name, to in s.due(tick, peers).items())
