@@ -5,6 +5,9 @@
    the best of --repeats runs interleaved with the anchor's.
    Anchor, same run: the bare model + position controller stepping with no emulator around
    it; `emulator_vs_bare` is the ratio (the cost of link, vehicle logic and telemetry).
+   The same run takes the shell apart by configuration alone (`layers`): in memory with
+   nobody listening (vehicle logic only), + a polled UDP socket, + the telemetry; each
+   layer's ratio to the bare model and the microseconds a tick it adds.
 2. Real-time tick jitter at 400 Hz while another process floods the vehicle's port with
    --flood-rate packets/s (valid and garbage): lateness of each tick's start vs its due time,
    p50 / p99 / max (floor p99 <= 2 ms).
@@ -94,12 +97,20 @@ def bare_speed(model_path: Path, sim_s: float) -> float:
     return {"speedup": sim_s / (time.perf_counter() - t0), "cpu_speedup": sim_s / (time.process_time() - c0)}
 
 
-def lockstep_speed(model_path: Path, sim_s: float) -> dict:
+# the shell taken apart, by configuration alone: what each layer adds to the bare model's tick
+LAYERS = {"vehicle_logic": "in memory, nobody listening: modes, failsafes, no syscalls, no telemetry",
+          "udp_input": "+ a UDP socket polled every tick, nobody to push telemetry to",
+          "full": "+ the full default telemetry pushed to one UDP peer (the goal's case)"}
+
+
+def lockstep_speed(model_path: Path, sim_s: float, layer: str = "full") -> dict:
+    from sitl.link import MemoryLink
+
     peer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     peer.bind(("127.0.0.1", 0))
-    cfg = SitlConfig(model=str(model_path), bind=Endpoint("127.0.0.1", 0), lockstep=True,
-                     targets=(Endpoint("127.0.0.1", peer.getsockname()[1]),))
-    emu = Emulator(cfg)
+    targets = (Endpoint("127.0.0.1", peer.getsockname()[1]),) if layer == "full" else ()
+    cfg = SitlConfig(model=str(model_path), bind=Endpoint("127.0.0.1", 0), lockstep=True, targets=targets)
+    emu = Emulator(cfg, link=MemoryLink() if layer == "vehicle_logic" else None)
     hover(emu)
     emu.run(2.0)  # take off first
     tx0 = emu.link.stats.tx_packets
@@ -336,16 +347,25 @@ def main(argv: list[str] | None = None) -> int:
         print(f"[{name}] lockstep ...", file=sys.stderr)
         # interleaved repeats, best of each: this VM's speed drifts by tens of per cent between
         # runs a second apart, and the ratio must compare the two under the same conditions
-        bares, lss = [], []
+        bares, runs = [], {layer: [] for layer in LAYERS}
         for _ in range(a.repeats):
             bares.append(bare_speed(path, 10.0))
-            lss.append(lockstep_speed(path, a.lockstep_seconds / a.repeats))
+            for layer, got in runs.items():
+                got.append(lockstep_speed(path, a.lockstep_seconds / a.repeats, layer))
         bare = max(bares, key=lambda r: r["speedup"])
+        lss = runs["full"]
         ls = {**max(lss, key=lambda r: r["speedup"]), "speedup_runs": [r["speedup"] for r in lss]}
+        # each layer's best as a ratio to the bare model's best: how much of the gap it makes
+        layers = {layer: {"speedup": max(x["speedup"] for x in got),
+                          "vs_bare": max(x["speedup"] for x in got) / bare["speedup"],
+                          "us_per_tick_over_bare": 1e6 / RATE_HZ * (1 / max(x["speedup"] for x in got)
+                                                                     - 1 / bare["speedup"])}
+                  for layer, got in runs.items()}
         r = out["models"][name] = {"lockstep": {**ls, "bare_model_speedup": bare["speedup"],
                                                 "bare_model_cpu_speedup": bare["cpu_speedup"],
                                                 "emulator_vs_bare": ls["speedup"] / bare["speedup"],
-                                                "emulator_vs_bare_cpu": ls["cpu_speedup"] / bare["cpu_speedup"]}}
+                                                "emulator_vs_bare_cpu": ls["cpu_speedup"] / bare["cpu_speedup"],
+                                                "layers": layers}}
         print(f"[{name}] start ...", file=sys.stderr)
         r["start"] = start_time(path, a.start_trials)
         if counts:
@@ -369,6 +389,11 @@ def main(argv: list[str] | None = None) -> int:
               f"{ls['bare_model_cpu_speedup']:>6.1f} {ls['emulator_vs_bare']:>5.2f} {ls['emulator_vs_bare_cpu']:>5.2f} "
               f"{ls['telemetry_msgs_per_sim_s']:>6.0f} {st.get('first_heartbeat_p50_s', math.nan):>7.3f} "
               f"{st.get('first_heartbeat_min_s', math.nan):>6.3f} {st.get('cpu_to_first_heartbeat_p50_s') or math.nan:>6.3f}")
+    print(f"{'model':<8} {'layer':<14} {'lockstep x':>10} {'vs bare':>7} {'us/tick over bare':>17}")
+    for name, r in out["models"].items():
+        for layer, x in r["lockstep"]["layers"].items():
+            print(f"{name:<8} {layer:<14} {x['speedup']:>10.1f} {x['vs_bare']:>7.2f} {x['us_per_tick_over_bare']:>17.2f}"
+                  f"   {LAYERS[layer]}")
     for name, r in out["models"].items():
         for v in r.get("n_vehicles", []):
             print(f"{name:<8} N = {v['n']:>3}: {v['vehicle_ticks_per_s']:>8.0f} vehicle-ticks/s "
