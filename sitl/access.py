@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Callable
 
 from sitl import codec
-from sitl.link import MEMORY_HOST, SCRIPT_PEER, Inbound, Peer
+from sitl.link import MEMORY_HOST, SCRIPT_PEER, Inbound
 from sitl.signing import KEY_LEN, Signing, Verdict, save_key
 
 UNSIGNED_OK = frozenset({"HEARTBEAT"})

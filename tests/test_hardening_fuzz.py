@@ -23,7 +23,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from sitl.link import SCRIPT_PEER  # replies to it are dropped, not sent
 from sitl.commands import COMMANDS as _COMMANDS
 from sitl.handlers import HANDLERS
-from sitl_support import Gcs, Running, make_emulator
+from sitl_support import Running, make_emulator
 
 HANDLED = tuple(sorted(HANDLERS))
 DELIVERED: set[str] = set()  # message types the property test managed to encode and feed

@@ -33,8 +33,7 @@ def test_values_and_named_message_frame_alike(model):
     hover(emu)
     emu.run(1.5)
     assert emu.vehicle.state.pos_ned_m[2] < -1.0  # flying: nothing in the messages is at its zero
-    v, s = emu.vehicle, emu.vehicle.state
-    clk = emu.clock
+    s = emu.vehicle.state
     for name in STREAM_NAMES:
         if name == "SERVO_OUTPUT_RAW" and not s.rotor_rad_s:
             continue

@@ -32,7 +32,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from models.gp import ExactGP, SparseGP  # noqa: E402
-from models.narx import NarxModel, regressors  # noqa: E402
+from models.narx import regressors  # noqa: E402
 from models.physics_vehicle import PhysicsVehicle  # noqa: E402
 from models.vehicle import PilotCommand  # noqa: E402
 

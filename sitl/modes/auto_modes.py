@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 from models.position import PositionTarget
 from models.vehicle import PilotCommand
 from sitl import codec
-from sitl.modes.base import LANDED_SETTLE_S, FlightMode, HoldHere, descend, fly, ground_idle
+from sitl.modes.base import LANDED_SETTLE_S, HoldHere, descend, fly, ground_idle
 from sitl.personality import Mode
 
 if TYPE_CHECKING:
