@@ -304,24 +304,21 @@ class Emulator:
     def _send_telemetry(self, due) -> None:
         """Every due message composed from this tick's state (its Euler angles computed once),
         framed once however many peers it goes to, logged, and sent as one datagram per peer
-        (several if they pass MAX_DATAGRAM_BYTES): one sendto a tick, not one a message.
-        With a telemetry process (sitl/pump.py) the tick's state goes there instead, and it
-        composes, frames and sends the same bytes on the other core."""
-        n = self.compose.tick_state()
-        packer = self.packer
-        pump = self.link.pump if packer.fast else None
-        if pump is not None:
-            pump.telemetry(due, n, self.compose, packer.wire)
-            return
+        (several if they pass MAX_DATAGRAM_BYTES): one sendto a tick, not one a message."""
+        v = self.vehicle
+        s = v.state
+        e = s.euler_rad
+        clk = self.clock
+        ms, us = clk.time_ms, clk.time_us
         values = self.compose.values
+        packer = self.packer
         frame = packer.wire.pack_values if packer.fast else None  # unsigned MAVLink 2: straight to the layouts
-        rotors = n.s.rotor_rad_s
         out: dict = {}
         logged: list[bytes] = []
         for name, to in due:
-            if name == "SERVO_OUTPUT_RAW" and not rotors:
+            if name == "SERVO_OUTPUT_RAW" and not s.rotor_rad_s:
                 continue
-            vals = values[name](n)
+            vals = values[name](v, s, e, ms, us)
             data = frame(name, vals) if frame is not None else packer.pack(self.compose.msg_of(name, vals))
             for p in to:
                 if p is LOG_PEER:

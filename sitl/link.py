@@ -195,7 +195,6 @@ class Link(Protocol):
     stats: LinkStats
     peers: list[Peer]  # targets + learned peers: where pushed telemetry goes (a new list on change, never edited)
     local_addr: Peer  # where clients reach us (shown to the user)
-    pump: object  # the telemetry process serving the link (sitl/pump.py), or None
 
     def poll(self, max_datagrams: int = 64) -> list[Inbound]:
         """What has arrived, without blocking (at most max_datagrams datagrams)."""
@@ -219,8 +218,6 @@ class Link(Protocol):
 class DatagramLink:
     """The peer bookkeeping and framing shared by every Link; a transport supplies
     `_recv_datagram()` (one datagram or None, never blocking) and `_transmit(data, peer)`."""
-
-    pump = None  # a telemetry process serving this link (sitl/pump.py), or None: the emulator sends
 
     def __init__(self, targets: tuple[Peer, ...] = (), max_peers: int = 32):
         self.stats = LinkStats()

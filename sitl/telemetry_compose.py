@@ -16,7 +16,7 @@ import math
 from typing import TYPE_CHECKING, Callable, Sequence
 
 from models import frames
-from models.vehicle import PilotCommand, RotorLimited, VehicleState
+from models.vehicle import RotorLimited, VehicleState
 from sitl import battery, codec, telemetry
 from sitl.codec import Msg
 
@@ -83,49 +83,10 @@ def servo_output_raw(us: int, pwm: Sequence[int]) -> tuple:
     return (us & 0xFFFFFFFF, *out[:8], 0, *out[8:])
 
 
-def servo_pwm(rotor_rad_s: Sequence[float], rotor_max_rad_s: float) -> list[int]:
-    # thrust ~ omega^2: report PWM linear in thrust, as an ESC with thrust linearisation
-    return [int(1000 + 1000 * min(1.0, (w / rotor_max_rad_s) ** 2)) for w in rotor_rad_s]
-
-
-class TickState:
-    """Everything the frequent streams are composed from at one tick: the simulated boot
-    time, the vehicle state and its Euler angles, the pilot command, home, the SERVO PWM
-    scale and the IMU noise drawn for this tick. The same object feeds the composers in
-    the emulator and in the telemetry process (sitl/pump.py), so both say the same bytes."""
-
-    __slots__ = ("ms", "us", "s", "e", "cmd", "home", "rotor_max", "gyro_noise", "accel_noise")
-
-    def __init__(self, ms: int, us: int, s: VehicleState, e: frames.Vec3, cmd: PilotCommand, home: frames.Vec3,
-                 rotor_max: float, gyro_noise: frames.Vec3 = (0.0, 0.0, 0.0),
-                 accel_noise: frames.Vec3 = (0.0, 0.0, 0.0)):
-        self.ms, self.us, self.s, self.e, self.cmd, self.home = ms, us, s, e, cmd, home
-        self.rotor_max, self.gyro_noise, self.accel_noise = rotor_max, gyro_noise, accel_noise
-
-
-def _alt_amsl(n: TickState) -> float:
-    return n.home[2] - n.s.pos_ned_m[2]
-
-
-# the 50 Hz and 10 Hz streams, from the tick's state alone (HIGHRES_IMU's noise drawn into it first)
-HOT: dict[str, Callable[[TickState], tuple]] = {
-    "ATTITUDE": lambda n: attitude(n.ms, n.s, n.e),
-    "ATTITUDE_QUATERNION": lambda n: attitude_quaternion(n.ms, n.s),
-    "LOCAL_POSITION_NED": lambda n: local_position_ned(n.ms, n.s),
-    "GLOBAL_POSITION_INT": lambda n: global_position_int(n.ms, n.s, n.e, n.home),
-    "HIGHRES_IMU": lambda n: highres_imu(n.us, n.s, _alt_amsl(n), n.gyro_noise, n.accel_noise),
-    "ATTITUDE_TARGET": lambda n: attitude_target(n.ms, n.cmd.roll_ref_rad, n.cmd.pitch_ref_rad, n.e[2],
-                                                 n.cmd.yaw_rate_ref_rad_s, n.cmd.thrust_norm),
-    "VFR_HUD": lambda n: vfr_hud(n.s, n.e, _alt_amsl(n), int(round(n.cmd.thrust_norm * 100))),
-    "SERVO_OUTPUT_RAW": lambda n: servo_output_raw(n.us, servo_pwm(n.s.rotor_rad_s, n.rotor_max)),
-}
-NOISY = "HIGHRES_IMU"  # the one frequent stream that draws from the seeded generator
-
-
 # ---------------------------------------------------------------- per emulator
 class Composer:
-    """Every stream of one emulator: `values[name](n)` -> struct arguments, where n is the
-    tick's TickState (`tick_state()`)."""
+    """Every stream of one emulator: `values[name](v, s, e, ms, us)` -> struct arguments,
+    where s is the tick's state, e its Euler angles, ms/us the simulated boot time."""
 
     def __init__(self, emu: "Emulator"):
         self.emu = emu
@@ -133,42 +94,34 @@ class Composer:
         self._noise_i = 0
         model = emu.vehicle.model
         # PWM scale of SERVO_OUTPUT_RAW (only sent for models with rotors)
-        self.rotor_max = model.rotor_speed_max_rad_s if isinstance(model, RotorLimited) else 1000.0
+        self._rotor_max = model.rotor_speed_max_rad_s if isinstance(model, RotorLimited) else 1000.0
         self._layouts = {n: emu.packer.wire.layout(n) for n in telemetry.STREAM_NAMES}  # the packer's own
-        hot = dict(HOT)
-        hot[NOISY] = self._noisy
+        hot: dict[str, Callable[..., tuple]] = {
+            "ATTITUDE": lambda v, s, e, ms, us: attitude(ms, s, e),
+            "ATTITUDE_QUATERNION": lambda v, s, e, ms, us: attitude_quaternion(ms, s),
+            "LOCAL_POSITION_NED": lambda v, s, e, ms, us: local_position_ned(ms, s),
+            "GLOBAL_POSITION_INT": lambda v, s, e, ms, us: global_position_int(ms, s, e, emu.home),
+            "HIGHRES_IMU": self._highres_imu,
+            "ATTITUDE_TARGET": self._attitude_target,
+            "VFR_HUD": lambda v, s, e, ms, us: vfr_hud(s, e, self._alt_amsl(s), int(round(v.cmd.thrust_norm * 100))),
+            "SERVO_OUTPUT_RAW": lambda v, s, e, ms, us: servo_output_raw(us, self._servo_pwm(s)),
+        }
         self._named = {n: getattr(self, f"_msg_{n.lower()}") for n in telemetry.STREAM_NAMES if n not in hot}
-        self.values: dict[str, Callable[[TickState], tuple]] = {**hot, **{n: self._via_fields(n)
-                                                                          for n in self._named}}
+        self.values: dict[str, Callable[..., tuple]] = {**hot, **{n: self._via_fields(n) for n in self._named}}
 
-    def tick_state(self) -> TickState:
-        emu = self.emu
-        v, clk = emu.vehicle, emu.clock
-        s = v.state
-        return TickState(clk.time_ms, clk.time_us, s, s.euler_rad, v.cmd, emu.home, self.rotor_max)
-
-    def draw_imu_noise(self, n: TickState) -> None:
-        """HIGHRES_IMU's noise for this tick, gyro then accelerometer, from the seeded generator."""
-        sd = self.emu.cfg.noise
-        n.gyro_noise = self._normal3(sd.gyro_rad_s)
-        n.accel_noise = self._normal3(sd.accel_m_s2)
-
-    def _noisy(self, n: TickState) -> tuple:
-        self.draw_imu_noise(n)
-        return HOT[NOISY](n)
-
-    def _via_fields(self, name: str) -> Callable[[TickState], tuple]:
-        build, lay, v = self._named[name], self._layouts[name], self.emu.vehicle
-        return lambda n: lay.values(build(v, n.s, n.ms, n.us).fields)
+    def _via_fields(self, name: str) -> Callable[..., tuple]:
+        build, lay = self._named[name], self._layouts[name]
+        return lambda v, s, e, ms, us: lay.values(build(v, s, ms, us).fields)
 
     def msg(self, name: str) -> Msg:
         """The stream `name` for the current state, as a named message (KeyError if not a stream)."""
         emu = self.emu
         v, clk = emu.vehicle, emu.clock
+        s = v.state
         build = self._named.get(name)
         if build is not None:
-            return build(v, v.state, clk.time_ms, clk.time_us)
-        return self.msg_of(name, self.values[name](self.tick_state()))
+            return build(v, s, clk.time_ms, clk.time_us)
+        return self.msg_of(name, self.values[name](v, s, s.euler_rad, clk.time_ms, clk.time_us))
 
     def msg_of(self, name: str, values: tuple) -> Msg:
         return Msg(name, self._layouts[name].fields_of(values))
@@ -187,6 +140,17 @@ class Composer:
         z = self._noise
         return (sd * z[i], sd * z[i + 1], sd * z[i + 2])
 
+    def _alt_amsl(self, s: VehicleState) -> float:
+        return self.emu.home[2] - s.pos_ned_m[2]
+
+    def _highres_imu(self, v: "Vehicle", s: VehicleState, e: frames.Vec3, ms: int, us: int) -> tuple:
+        n = self.emu.cfg.noise
+        return highres_imu(us, s, self._alt_amsl(s), self._normal3(n.gyro_rad_s), self._normal3(n.accel_m_s2))
+
+    def _attitude_target(self, v: "Vehicle", s: VehicleState, e: frames.Vec3, ms: int, us: int) -> tuple:
+        c = v.cmd
+        return attitude_target(ms, c.roll_ref_rad, c.pitch_ref_rad, e[2], c.yaw_rate_ref_rad_s, c.thrust_norm)
+
     def _sensors(self) -> tuple[int, int, int]:
         v = self.emu.vehicle
         present = (codec.SENSOR_GYRO | codec.SENSOR_ACCEL | codec.SENSOR_MAG | codec.SENSOR_BARO | codec.SENSOR_GPS
@@ -202,6 +166,10 @@ class Composer:
         if v.p["ARMING_CHECK"] and v.prearm_problems():
             health &= ~codec.SENSOR_PREARM_CHECK
         return present, enabled, health
+
+    def _servo_pwm(self, s: VehicleState) -> list[int]:
+        # thrust ~ omega^2: report PWM linear in thrust, as an ESC with thrust linearisation
+        return [int(1000 + 1000 * min(1.0, (w / self._rotor_max) ** 2)) for w in s.rotor_rad_s]
 
     # ------------------------------------------------------------ low-rate streams, named
     def _msg_heartbeat(self, v: "Vehicle", s: VehicleState, ms: int, us: int) -> Msg:

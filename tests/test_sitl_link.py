@@ -158,7 +158,7 @@ def test_model_capability_protocols():
     assert not any(isinstance(bare, p) for p in (Serializable, RotorLimited, Reanchorable, TakesEffects))
     emu = make_emulator(model=str(bundled_model_path("physics_default")))
     try:
-        assert emu.compose.rotor_max == physics.rotor_speed_max_rad_s and "M_MASS_KG" in emu.params.names
+        assert emu.compose._rotor_max == physics.rotor_speed_max_rad_s and "M_MASS_KG" in emu.params.names
     finally:
         emu.close()
 

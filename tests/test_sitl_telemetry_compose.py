@@ -33,11 +33,12 @@ def test_values_and_named_message_frame_alike(model):
     hover(emu)
     emu.run(1.5)
     assert emu.vehicle.state.pos_ned_m[2] < -1.0  # flying: nothing in the messages is at its zero
-    s = emu.vehicle.state
+    v, s = emu.vehicle, emu.vehicle.state
+    clk = emu.clock
     for name in STREAM_NAMES:
         if name == "SERVO_OUTPUT_RAW" and not s.rotor_rad_s:
             continue
-        fast = WirePacker(1).pack_values(name, emu.compose.values[name](emu.compose.tick_state()))
+        fast = WirePacker(1).pack_values(name, emu.compose.values[name](v, s, s.euler_rad, clk.time_ms, clk.time_us))
         named = WirePacker(1).pack(name, emu.build(name).fields)
         assert fast == named, name
         assert _decoded(name, fast).keys() >= emu.build(name).fields.keys()
