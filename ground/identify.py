@@ -479,15 +479,20 @@ def holdout_split(data, fraction: float, min_len: int, groups: int = 4) -> tuple
 
 # Subsystem a model flies when the data cannot support it and no base model is given:
 # attitude and yaw rate follow their reference exactly (output = reference, a static gain
-# of 1), thrust is a static gain hovering at half command (2 m g at full command).
-PASS_THROUGH = "pass-through (attitude/yaw rate = reference; thrust = 2 m g x command, hover at 0.5)"
+# of 1), thrust is a static gain through zero that hovers where the flights show the vehicle
+# hovering (m g / that command at full command), or at half command when they show nothing.
+PASS_THROUGH = ("pass-through (attitude/yaw rate = reference; thrust = m g / hover x command, hovering at the "
+                "flown command, or at 0.5 when the flights show none)")
 BUNDLED_BASE = "bundled"  # FitOptions.base: models/data/hybrid_default.yaml
 
 
-def pass_through(sub: str, mass_kg: float, g: float):
+def pass_through(sub: str, mass_kg: float, g: float, hover_at: float | None = None):
     from models.hybrid import Subsystem
 
-    return Subsystem("pm", StaticGain(2.0 * mass_kg * g, 0.0) if sub == "thrust" else StaticGain(1.0, 0.0))
+    if sub != "thrust":
+        return Subsystem("pm", StaticGain(1.0, 0.0))
+    hover = hover_at if hover_at is not None and 0.0 < hover_at < 1.0 else 0.5
+    return Subsystem("pm", StaticGain(mass_kg * g / hover, 0.0))
 
 
 def _base_vehicle(base: Any):
@@ -515,13 +520,13 @@ def base_subsystem(sub: str, base: Any, mass_kg: float, g: float, hover_at: floa
 
     vehicle, label = _base_vehicle(base)
     if vehicle is None:
-        return pass_through(sub, mass_kg, g), PASS_THROUGH
+        return pass_through(sub, mass_kg, g, hover_at), PASS_THROUGH
     s = vehicle.config.subsystem(sub)
     if sub != "thrust":
         return s, label
     r = mass_kg / vehicle.config.mass_kg
     if s.pm is None:
-        return pass_through(sub, mass_kg, g), PASS_THROUGH + f" ({label} has no process-model thrust to scale)"
+        return pass_through(sub, mass_kg, g, hover_at), PASS_THROUGH + f" ({label} has no process-model thrust to scale)"
     pm = replace(s.pm, k=s.pm.k * r, bias=s.pm.bias * r)
     how = f"{label}, thrust x {r:.4g} (mass {mass_kg:g} / {vehicle.config.mass_kg:g} kg)"
     base_hover = pm.steady_input(mass_kg * g)

@@ -14,8 +14,8 @@ import pytest
 
 from ground.cli import main
 from ground.flightlog import FlightLog
-from ground.identify import (FitOptions, Uniform, base_subsystem, fit_fopdt, fit_gp, fit_hybrid, fit_static, rmse,
-                             trivial_predictions, uniform_from_log)
+from ground.identify import (PASS_THROUGH, FitOptions, Uniform, base_subsystem, fit_fopdt, fit_gp, fit_hybrid,
+                             fit_static, rmse, trivial_predictions, uniform_from_log)
 from ground.thrust_map import hover_verdict
 from hover_support import hover
 from models.experiment import SUBSYSTEMS, fly, identification_experiment, validation_experiment
@@ -163,8 +163,16 @@ def test_subsystem_none_with_no_base_is_the_documented_pass_through(synthetic):
     opts = FitOptions(methods={**PM_ONLY, "roll": "none", "thrust": "none"}, base=None)
     vehicle, summary = fit_hybrid(ident, opts)
     assert vehicle.config.roll.pm == StaticGain(1.0, 0.0) and summary.kept["roll"]["source"].startswith("pass-through")
-    # thrust pass-through hovers at half command
+    # thrust pass-through hovers at half command: "thrust none" reads no thrust data
     assert vehicle.hover_thrust_norm == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize("hover", [0.1, 0.7])
+def test_a_pass_through_thrust_hovers_where_the_vehicle_flew(hover):
+    # a thrust fit the data refused, no base: the map must not put a 10 % or 70 % hover at 0.5
+    s, source = base_subsystem("thrust", None, 0.03, 9.81, hover_at=hover)
+    assert source == PASS_THROUGH and s.pm.k * hover == pytest.approx(0.03 * 9.81) and s.pm.bias == 0.0
+    assert base_subsystem("thrust", None, 0.03, 9.81)[0].pm.k == pytest.approx(2 * 0.03 * 9.81)
 
 
 def test_fitted_model_takes_off_and_holds_3m_in_the_emulator(synthetic, tmp_path):
