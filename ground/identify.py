@@ -526,7 +526,8 @@ def base_subsystem(sub: str, base: Any, mass_kg: float, g: float, hover_at: floa
         return s, label
     r = mass_kg / vehicle.config.mass_kg
     if s.pm is None:
-        return pass_through(sub, mass_kg, g, hover_at), PASS_THROUGH + f" ({label} has no process-model thrust to scale)"
+        return (pass_through(sub, mass_kg, g, hover_at),
+                PASS_THROUGH + f" ({label} has no process-model thrust to scale)")
     pm = replace(s.pm, k=s.pm.k * r, bias=s.pm.bias * r)
     how = f"{label}, thrust x {r:.4g} (mass {mass_kg:g} / {vehicle.config.mass_kg:g} kg)"
     base_hover = pm.steady_input(mass_kg * g)
