@@ -139,7 +139,8 @@ def run(args: argparse.Namespace) -> int:
                       yaw_rate_max_rad_s=math.radians(args.yaw_rate_max_deg_s), base=_base(args.base))
     notes = args.notes or f"fitted by mavquad fit from {', '.join(args.flights)} ({sel.describe()})"
     used = sorted({n for sub in SUBSYSTEMS for n in (INPUT[sub], OUTPUT[sub])})
-    before = quality.input_verdicts(flights, used) + quality.sampling_verdicts(flights, opts.max_delay_s)
+    before = quality.input_verdicts(flights, used) + quality.sampling_verdicts(flights, opts.max_delay_s, methods,
+                                                                               opts.thrust_pm)
     _refuse_on_errors(before, args.accept_flagged, progress)
     try:
         vehicle, summary = fit_hybrid(flights, opts, progress, name=args.name, notes=notes)

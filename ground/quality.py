@@ -128,11 +128,18 @@ def input_verdicts(flights: Sequence[Uniform], signals: Sequence[str] | None = N
     return out
 
 
-def sampling_verdicts(flights: Sequence[Uniform], max_delay_s: float) -> list[Verdict]:
+def sampling_verdicts(flights: Sequence[Uniform], max_delay_s: float, methods: Mapping[str, str] | None = None,
+                      thrust_pm: str = "static") -> list[Verdict]:
     """Before a fit: a subsystem whose command or response is logged more sparsely than the
-    dead-time search range (0..max_delay_s) cannot place its delay: refused."""
+    dead-time search range (0..max_delay_s) cannot place its delay: refused. Only what is
+    fitted and has a delay to place is asked: not a subsystem set to 'none', and not thrust
+    while its process model is a static gain (the thesis's map: no delay, a held command
+    maps as well at 2 Hz as at 200 Hz)."""
     out = []
+    methods = methods or {}
     for sub in SUBSYSTEMS:
+        if methods.get(sub) == "none" or (sub == "thrust" and thrust_pm == "static"):
+            continue
         worst = None
         for f in flights:
             info = f.meta.get("input") or {}
@@ -144,7 +151,7 @@ def sampling_verdicts(flights: Sequence[Uniform], max_delay_s: float) -> list[Ve
             out.append(Verdict("error", "sparse_samples",
                                f"{sub}: {worst[1]} is logged at {worst[0]:.3g} Hz, one sample per {1 / worst[0]:.3g} s: "
                                f"coarser than the dead times searched (0..{max_delay_s:g} s), so delay and lag "
-                               "cannot be identified"))
+                               f"cannot be identified (--{sub.replace('_', '-')} none keeps the base model's)"))
     return out
 
 

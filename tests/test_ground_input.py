@@ -81,6 +81,40 @@ def test_a_1_hz_log_fitted_at_100_hz_is_refused(tmp_path, records, capsys):
     assert ("error", "sparse_samples") in codes and ("warning", "upsampled") in codes
 
 
+def _one_sparse(tmp_path, rec, name: str, hz: float):
+    """The record with one signal logged at hz (the rest as flown), as a tlog whose throttle
+    comes only from a slow stream."""
+    t, cols, meta = rec
+    every = max(1, int(round(1.0 / (hz * float(np.median(np.diff(t)))))))
+    series = {k: Series(t, np.asarray(v, float)) for k, v in cols.items()}
+    series[name] = Series(t[::every], np.asarray(cols[name], float)[::every])
+    p = tmp_path / f"sparse_{name}.npz"
+    FlightLog(series, [], dict(meta)).save_npz(p)
+    return str(p)
+
+
+def test_a_sparse_signal_refuses_only_what_has_a_delay_to_place(tmp_path, records, capsys):
+    ident, _ = records
+    base = ["--rate-hz", "100", "--roll", "pm", "--pitch", "pm", "--yaw-rate", "pm", "--thrust", "pm", "--quiet",
+            "--max-gap-s", "1.5"]
+    # thrust commanded at 2 Hz: the static thrust map needs no delay, so nothing is refused for it ...
+    thr = [_one_sparse(tmp_path, r, "thrust_ref_norm", 2.0) if i == 3 else str(_npz(tmp_path, f"t{i}", r))
+           for i, r in enumerate(ident)]
+    out = tmp_path / "thr.yaml"
+    assert main(["fit", *thr, "--out", str(out), *base, "--json"]) == 0
+    codes = {v["code"] for v in json.loads(capsys.readouterr().out)["verdicts"]}
+    assert "sparse_samples" not in codes and out.exists()
+    # ... but a first-order thrust model with a dead time is
+    assert main(["fit", *thr, "--out", str(tmp_path / "thr2.yaml"), *base, "--thrust-pm", "fopdt"]) == 1
+    assert "thrust: thrust_ref_norm is logged at 2 Hz" in capsys.readouterr().err
+    # a roll reference at 2 Hz refuses, says how to go on without it, and skipping roll does
+    rol = [_one_sparse(tmp_path, r, "roll_ref_rad", 2.0) if i == 0 else str(_npz(tmp_path, f"r{i}", r))
+           for i, r in enumerate(ident)]
+    assert main(["fit", *rol, "--out", str(tmp_path / "r.yaml"), *base]) == 1
+    assert "--roll none keeps the base model's" in capsys.readouterr().err
+    assert main(["fit", *rol, "--out", str(tmp_path / "r.yaml"), *base, "--roll", "none"]) == 0
+
+
 def _noisy_imu_log(bias, rate_hz=400.0, grid_hz=50.0, duration_s=12.0):
     """Rest on the ground for 3 s (landed state logged), then hover; the accelerometer at
     rate_hz carries a constant bias, white noise and rotor vibration far above grid_hz."""
