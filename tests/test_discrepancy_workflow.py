@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from ground.discrepancy import candidates as C
+from ground.discrepancy import report
 from ground.discrepancy import workflow as W
 from ground.discrepancy.flights import fly_hidden, identified_base
 from ground.discrepancy.simulate import flight_data, residual, simulate
@@ -78,6 +79,26 @@ def test_no_hidden_effect_names_none(base, seed):
     res = run(base, (), seed=seed)
     assert res.selection.outcome == "no significant missing effect"
     assert res.augmented_doc is None
+
+
+def _sized(name: str, x: float) -> E.Effect:
+    """The effect with its main parameter at x, its other size parameters in typical proportion."""
+    cls = E.EFFECTS[name]
+    main = cls.MAIN
+    typ, unit = abs(cls.TYPICAL[main]), cls.PARAMS[main].unit
+    return cls(**{**cls.TYPICAL, **{k: v / typ * x for k, v in cls.TYPICAL.items() if cls.PARAMS[k].unit == unit}})
+
+
+@pytest.mark.parametrize("name", ["ground_effect", "battery_sag"])  # solved by bisection / in closed form
+def test_not_found_reports_the_size_the_flight_would_have_named(base, name):
+    """What "not found" rules out is a size: the smallest one an effect-free flight reports is
+    named when the same flight carries three times it, and not at a third of it."""
+    res0 = run(base, (), seed=3)
+    x0 = res0.selection.detectable[name]
+    assert x0 is not None and x0 > 0
+    assert f"{name}: {E.EFFECTS[name].MAIN} ≥ {x0:.3g}" in report.text(res0)
+    assert [e.name for e in run(base, (_sized(name, 3.0 * x0),), seed=3).selection.named] == [name]
+    assert run(base, (_sized(name, x0 / 3.0),), seed=3).selection.named == []
 
 
 def test_two_hidden_effects_both_named(base):

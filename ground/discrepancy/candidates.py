@@ -210,13 +210,9 @@ def noise_sigma(resid: np.ndarray, ctx: Context) -> np.ndarray:
     return np.maximum(rms, max(float(np.median(rms)) * 1e-2, 1e-6))
 
 
-def information(cls: type[E.Effect], ctx: Context, resid: np.ndarray) -> tuple[float, float]:
-    """(snr², needed): the squared signal-to-noise ratio an effect of typical size (cls.TYPICAL)
-    would leave on this flight, against the current residual's noise and with the effective
-    sample size of that (correlated) residual; `needed` is what a named effect must reach
-    (EVIDENCE + k ln n_eff, the selection's ΔBIC test). For an effect that nests another
-    (wind nests rotor drag) only the part beyond the nested one counts."""
-    typical = cls(**cls.TYPICAL) if cls.TYPICAL else cls()
+def _sized_delta(cls: type[E.Effect], ctx: Context, size: dict[str, float] | None = None) -> np.ndarray:
+    """delta() of the effect at typical size (or `size`), less what a nested effect explains."""
+    typical = cls(**{**cls.TYPICAL, **(size or {})})
     dl = delta(typical, ctx)
     for nested in cls.NESTS:
         ncls = E.EFFECTS[nested]
@@ -225,12 +221,102 @@ def information(cls: type[E.Effect], ctx: Context, resid: np.ndarray) -> tuple[f
             shared = {"d_xy_1_s": typical.params().get("drag_1_s", 0.0),
                       "d_z_1_s": typical.params().get("drag_z_1_s", 0.0)}
         dl = dl - delta(ncls(**shared), ctx)
+    return dl
+
+
+def moved(dn: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(signals, samples) an effect's change `dn` (SCALE units, rows = samples) moves: a signal
+    whose RMS change is at least 5 % of the largest one's, a sample whose change on those is at
+    least 5 % of the 99th percentile's (an effect of a regime is judged where it acts)."""
+    size = np.sqrt(np.mean(dn * dn, axis=0))
+    acted = size >= 0.05 * size.max() if size.max() > 0 else np.ones(dn.shape[1], bool)
+    d = dn[:, acted]
+    mag = np.sqrt(np.sum(d * d, axis=1))
+    where = mag >= 0.05 * np.percentile(mag, 99) if mag.size and mag.max() > 0 else np.ones(mag.size, bool)
+    return acted, where
+
+
+def _share(dl: np.ndarray, ctx: Context, resid: np.ndarray) -> float:
+    """The gain fitting this change would earn if the flight carried it: its share of the
+    residual energy where it acts, E_d / (E_d + E_r) (the selection's held-out gain)."""
+    dn, rn = dl / SCALE, resid[ctx.idx] / SCALE
+    acted, where = moved(dn)
+    e_d = float(np.sum(dn[where][:, acted] ** 2))
+    e_r = float(np.sum(rn[where][:, acted] ** 2))
+    return e_d / (e_d + e_r) if e_d + e_r > 0 else 0.0
+
+
+def information(cls: type[E.Effect], ctx: Context, resid: np.ndarray,
+                size: dict[str, float] | None = None) -> tuple[float, float]:
+    """(snr², needed): the squared signal-to-noise ratio an effect of typical size (cls.TYPICAL,
+    or those parameters replaced by `size`) would leave on this flight, against the current
+    residual's noise and with the effective sample size of that (correlated) residual;
+    `needed` is what a named effect must reach (EVIDENCE + k ln n_eff, the selection's ΔBIC
+    test). For an effect that nests another (wind nests rotor drag) only the part beyond the
+    nested one counts."""
+    dl = _sized_delta(cls, ctx, size)
     sig = noise_sigma(resid, ctx)
     r = resid[ctx.idx] / SCALE
     n_eff = effective_n(r / sig)
     snr2 = float(np.sum((dl / SCALE / sig) ** 2)) * n_eff / max(r.shape[0], 1)
     k = len(free_params(cls))
     return snr2, EVIDENCE + k * math.log(max(n_eff, 2.0))
+
+
+# bisection steps for a nonlinear effect's smallest detectable size (log-spaced: 2^-7 of the
+# range's log span, ~3 % over ground effect's 1-50 cm)
+DETECTABLE_STEPS = 7
+
+
+def smallest_detectable(cls: type[E.Effect], ctx: Context, resid: np.ndarray, min_gain: float) -> float | None:
+    """The smallest size of the effect's main parameter (its magnitude; parameters in the same
+    unit in their typical proportion, the rest typical) that this flight would have named: evidence (snr² ≥ needed, `information`) and a held-out gain of
+    min_gain (`_share`). What a failed candidate rules out is "not this big or bigger", and
+    whether that covers a vehicle depends on the vehicle (a 6 cm rotor's ground effect is 50 x
+    a 2.3 cm one's in snr²). None when no size in the plausible range would be named, or the
+    effect has no main size. An effect linear in it (snr² ∝ size²: checked at twice the size)
+    is solved in closed form; another by bisection, taken as growing with the size."""
+    main = cls.MAIN
+    if not main or not cls.TYPICAL.get(main) or structural_problem(cls, ctx):
+        return None
+    spec = cls.PARAMS[main]
+    hi = max(abs(spec.lo), abs(spec.hi))
+    typ = abs(cls.TYPICAL[main])
+    # the effect's size parameters (those in the main one's unit: drag along every axis, wind
+    # north and east) scale together; the rest (the drag a wind acts through) stay typical
+    unit = spec.unit
+    same = {k: v / typ for k, v in cls.TYPICAL.items() if cls.PARAMS[k].unit == unit}
+
+    def scaled(x: float) -> dict[str, float]:
+        return {k: r * x for k, r in same.items()}
+
+    s1, needed = information(cls, ctx, resid, scaled(typ))
+    s2, _ = information(cls, ctx, resid, scaled(2.0 * typ))
+    if s1 > 0.0 and abs(s2 / s1 - 4.0) < 0.04:
+        g1 = _share(_sized_delta(cls, ctx, scaled(typ)), ctx, resid)
+        if not 0.0 < g1 < 1.0 or not 0.0 < min_gain < 1.0:
+            return None
+        # E_d ∝ size²: the size whose share of the residual is min_gain
+        x_gain = typ * math.sqrt(min_gain / (1.0 - min_gain) * (1.0 - g1) / g1)
+        x = max(typ * math.sqrt(needed / s1), x_gain)
+        return x if x <= hi else None
+
+    def named(x: float) -> bool:
+        snr2, need = information(cls, ctx, resid, scaled(x))
+        return snr2 >= need and _share(_sized_delta(cls, ctx, scaled(x)), ctx, resid) >= min_gain
+
+    lo = max(abs(spec.lo), hi * 1e-3) if spec.lo >= 0 else hi * 1e-3
+    if not named(hi):
+        return None
+    if named(lo):
+        return lo
+    for _ in range(DETECTABLE_STEPS):
+        mid = math.sqrt(lo * hi)
+        if named(mid):
+            hi = mid
+        else:
+            lo = mid
+    return hi
 
 
 def reveal(cls: type[E.Effect], ctx: Context, factor: float) -> str:

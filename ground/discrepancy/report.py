@@ -9,6 +9,7 @@ from typing import Any
 from ground.discrepancy.residuals import regime_values
 from ground.discrepancy.simulate import SIGNALS, UNITS, residual
 from ground.discrepancy.workflow import Result, _plain
+from models import effects as E
 
 
 def summary(res: Result) -> dict[str, Any]:
@@ -27,6 +28,10 @@ def summary(res: Result) -> dict[str, Any]:
         "outcome": sel.outcome,
         "named": named,
         "not_identifiable": sel.not_identifiable,
+        "smallest_detectable": {name: {"param": E.EFFECTS[name].MAIN, "value": v,
+                                       "unit": E.EFFECTS[name].PARAMS[E.EFFECTS[name].MAIN].unit}
+                                for name, v in sel.detectable.items()
+                                if name not in {ev.name for ev in sel.named}},
         "suggestive": [ev.to_dict() for ev in sel.suggestive],
         "rounds": [[ev.to_dict() for ev in r] for r in sel.rounds],
         "holdout_rmse": {s: {"before": res.rmse_before[s], "after": res.rmse_after[s], "unit": u}
@@ -75,6 +80,10 @@ def text(res: Result) -> str:
     if s["not_identifiable"]:
         out.append("Not identifiable from this flight:")
         out += [f"  {k}: {v}" for k, v in s["not_identifiable"].items()]
+    if s["smallest_detectable"]:  # what "not found" rules out depends on the vehicle: say the size
+        out.append("Not found, so not this large (the smallest size this flight would have shown):")
+        out += [f"  {k}: {d['param']} ≥ {d['value']:.3g} {d['unit']}" if d["value"] is not None else
+                f"  {k}: no size in its plausible range would show" for k, d in s["smallest_detectable"].items()]
     out.append("Held-out RMSE            re-anchored windows: before  after    cut | free run: before  after")
     for sig, u in zip(SIGNALS, UNITS):
         b, a = res.rmse_before[sig], res.rmse_after[sig]

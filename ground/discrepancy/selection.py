@@ -92,6 +92,9 @@ class Selection:
     # both fitted), e.g. wind vs attitude bias, linear vs quadratic drag, thrust lag vs delay
     confounded: dict[str, list[dict]] = field(default_factory=dict)
     replaced: dict[str, str] = field(default_factory=dict)  # named effect -> the one it took over
+    # first-round candidates that did not pass -> the smallest size of their main parameter this
+    # flight would have shown (None: none in the plausible range): what "not found" rules out
+    detectable: dict[str, float | None] = field(default_factory=dict)
 
     @property
     def effects(self) -> tuple[E.Effect, ...]:
@@ -140,14 +143,11 @@ def judge(fit: C.CandidateFit, ctx_id: C.Context, r_id: np.ndarray, ctx_ho: C.Co
     dn = (C.delta(fit.effect, ctx_ho) - (0.0 if off_ho is None else off_ho)) / SCALE
     # judged on the signals it moves: an effect on thrust alone must not have its gain
     # diluted by, say, a yaw-rate mismatch that no thrust effect could touch
-    size = np.sqrt(np.mean(dn * dn, axis=0))
-    acted = size >= 0.05 * size.max() if size.max() > 0 else np.ones(6, bool)
-    ev.acted = [s for s, a in zip(SIGNALS, acted) if a]
-    rn, dn = rn[:, acted], dn[:, acted]
     # ... and on the samples it moves: an effect of a regime (ground effect in the low passes)
     # is judged where it acts, not diluted by the rest of the flight
-    mag = np.sqrt(np.sum(dn * dn, axis=1))
-    where = mag >= 0.05 * np.percentile(mag, 99) if mag.size and mag.max() > 0 else np.ones(mag.size, bool)
+    acted, where = C.moved(dn)
+    ev.acted = [s for s, a in zip(SIGNALS, acted) if a]
+    rn, dn = rn[:, acted], dn[:, acted]
     ev.holdout_gain = _gain(rn[where], rn[where] - dn[where])
     ev.holdout_reduction = _sse(rn) - _sse(rn - dn)
     blocks = [b for b in np.array_split(np.arange(rn.shape[0]), folds) if b.size]
@@ -324,6 +324,7 @@ def select(model, id_data: FlightData, ho_data: FlightData, max_effects: int = 3
     ambiguous: dict[str, str] = {}
     confounded: dict[str, list[dict]] = {}
     replaced: dict[str, str] = {}
+    detectable: dict[str, float | None] = {}
     verified: dict[str, float] = {}
     uh = model.hover_thrust_norm
     current: tuple[E.Effect, ...] = ()
@@ -346,6 +347,7 @@ def select(model, id_data: FlightData, ho_data: FlightData, max_effects: int = 3
             fit = C.fit(cls, ctx_id, r_id, offset=off_id)
             ev = judge(fit, ctx_id, r_id, ctx_ho, r_ho, min_gain, off_id=off_id, off_ho=off_ho)
             if not ev.passed and not rounds:
+                detectable[cls.NAME] = C.smallest_detectable(cls, ctx_id, r_id, min_gain)
                 why = fit.reason if not fit.identifiable else C.not_identifiable_reason(cls, ctx_id, r_id)
                 if why:
                     not_ident[cls.NAME] = why
@@ -407,4 +409,4 @@ def select(model, id_data: FlightData, ho_data: FlightData, max_effects: int = 3
             new_ho = simulate(model, ho_data, current, window_s)
         pred_ho = new_ho
         pred_id = simulate(model, id_data, current, window_s)
-    return Selection(chosen, rounds, not_ident, ambiguous, verified, confounded, replaced)
+    return Selection(chosen, rounds, not_ident, ambiguous, verified, confounded, replaced, detectable)
