@@ -137,6 +137,24 @@ def test_flight_that_does_not_excite_the_effect_says_so(base, name):
         assert "low passes" in sel.not_identifiable[name]
 
 
+def test_a_reset_is_left_out_for_as_long_as_the_model_remembers_it(base):
+    """The samples after a full reset are invalid for the slowest loop's Td + 4 Tp (2 % left of
+    the reset's mismatch), not a fixed time: a slow vehicle's transient must not become a residual."""
+    from dataclasses import replace
+
+    from ground.discrepancy.simulate import DEFAULT_SETTLE_S, settle_time
+    from models.hybrid import HybridVehicle
+    from models.process import Fopdt
+
+    slow = HybridVehicle(replace(base.config, roll=replace(base.config.roll, pm=Fopdt(1.0, 0.2, 0.05))))
+    assert settle_time(slow) == pytest.approx(max(0.05 + 4 * 0.2, settle_time(base)))
+    assert settle_time(PhysicsVehicle()) == DEFAULT_SETTLE_S
+    d = flight_data(fly_hidden((), 5.0, RATE_HZ, None, 1))
+    p = simulate(slow, d)
+    first = int(np.argmax(p.valid))
+    assert first == math.ceil(settle_time(slow) * RATE_HZ - 1e-9)
+
+
 def test_anchored_simulation_of_the_true_model_is_exact():
     hidden = HIDDEN["linear_drag"]
     d = flight_data(fly_hidden((hidden,), 10.0, RATE_HZ, seed=1))

@@ -216,14 +216,43 @@ def split_effects(effects: tuple[Effect, ...]) -> tuple[tuple[Effect, ...], tupl
     return force, tuple(e for e in effects if not e.has_force)
 
 
+# After a full reset a first-order loop's mismatch decays as exp(-(t - Td)/Tp): below 2 % after
+# Td + 4 Tp. A model that states no time constants (the physics vehicle's PID loops) gets
+# DEFAULT_SETTLE_S.
+SETTLE_TIME_CONSTANTS = 4.0
+DEFAULT_SETTLE_S = 0.3
+
+
+def settle_time(model) -> float:
+    """How long after a full reset `model`'s internal state still remembers the reset: the
+    slowest identified subsystem's Td + 4 Tp, or a GP-NARX's regressor history (lags + delay
+    samples), whichever is longer; DEFAULT_SETTLE_S for a model that states neither."""
+    from models.process import Fopdt
+
+    cfg = getattr(getattr(model, "inner", model), "config", None)  # an EffectOverlay: its inner model
+    if cfg is None or not hasattr(cfg, "subsystem"):
+        return DEFAULT_SETTLE_S
+    out = 0.0
+    for sub in ("roll", "pitch", "yaw_rate", "thrust"):
+        s = cfg.subsystem(sub)
+        if isinstance(s.pm, Fopdt):
+            out = max(out, s.pm.td_s + SETTLE_TIME_CONSTANTS * s.pm.tp_s)
+        if s.use == "gp" and s.gp is not None:
+            out = max(out, (s.gp.lags + s.gp.delay) * s.gp_dt_s)
+    return out if out > 0.0 else DEFAULT_SETTLE_S
+
+
 def simulate(model, data: FlightData, effects: tuple[Effect, ...] = (), window_s: float = 1.0,
-             max_step_s: float = 0.005, settle_s: float = 0.3) -> Prediction:
+             max_step_s: float = 0.005, settle_s: float | None = None) -> Prediction:
     """Run `model` (any VehicleModel; with `with_effects` when force effects are given) on the
     flight's commands. Every window_s position, velocity and heading are re-anchored to the
     measurement
     (window_s = inf: free run); a full reset happens at each segment start, or at every window
-    when the model cannot be re-anchored otherwise, and the settle_s after a full reset are
-    marked invalid (the model's internal state is still finding itself)."""
+    when the model cannot be re-anchored otherwise, and the settle_s after a full reset
+    (default: the model's own, settle_time) are marked invalid (the model's internal state is
+    still finding itself)."""
+    if settle_s is None:
+        settle_s = settle_time(model)
     force, filt = split_effects(tuple(effects))
     if force:
         model = model.with_effects(force) if hasattr(model, "with_effects") else EffectOverlay(model, force)
