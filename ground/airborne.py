@@ -7,9 +7,10 @@ Sources, in the order they are trusted:
    gravity, constant to within the sensor noise, whatever the thrust command does, because
    the ground carries the weight. In the air the specific force follows the thrust and the
    controller's corrections. So a stretch whose specific force is as quiet as the quietest
-   second of the log, lying at the ground level (no higher than the flight's median
-   height) with the thrust command below what the vehicle flies at, is ground contact;
-   the rest of the armed time is airborne. Without an accelerometer the height is the
+   second of the log, with the thrust command below what the vehicle flies at, is ground
+   contact; without a thrust command it must also stand still (horizontal velocity within
+   its noise) and lie nearer the lowest such stretch's height than the flight's. The rest
+   of the armed time is airborne. Without an accelerometer the height is the
    quiet signal. A log with no such stretch never touched the ground: airborne throughout.
    With a height, each airborne stretch next to a rest then starts where the height leaves
    that rest's ground level and ends where it returns to it (motors spooling on the ground).
@@ -140,15 +141,12 @@ def _from_rest(log: FlightLog, armed: list[Interval], quiet_name: str, hover: fl
     limit = REST_NOISE_FACTOR * max(floor, np.finfo(float).tiny)
     rest = (np.nan_to_num(back, nan=np.inf) <= limit) | (np.nan_to_num(fwd, nan=np.inf) <= limit)
     why = [f"{quiet_name} as quiet as its noise floor ({floor:.3g}) for {REST_WINDOW_S:g} s"]
-    # a quiet stretch high up is a steady hover, not the ground. Only when there is no thrust
-    # command to tell (below): a drifting height estimate (barometer, EKF on the ground) can
-    # put the ground above the flight's median
-    if log.has("z_ned_m") and not log.has("thrust_ref_norm"):
-        z = log.series["z_ned_m"]
-        z_at = np.interp(t, z.t_s, z.v)
-        z_med = float(np.median(z.v))
-        rest &= z_at >= z_med  # NED: larger z is lower
-        why.append("no higher than the flight's median height")
+    if not log.has("thrust_ref_norm"):
+        # no command to say the ground carries the weight: a quiet hover or a low pass looks
+        # like a rest (a simulator's IMU is as quiet in the air as on the ground), so resting
+        # must also be standing still and at the ground level
+        rest, said = _still_and_lowest(log, t, rest, ok)
+        why += said
     if log.has("thrust_ref_norm"):
         # resting on the ground needs the ground to carry the weight: a command that gives
         # at least half of it would be holding a quiet hover, not resting
@@ -182,6 +180,46 @@ def _from_rest(log: FlightLog, armed: list[Interval], quiet_name: str, hover: fl
         if said:
             why.append(said)
     return Airborne(tuple(air), "at_rest", "on the ground where " + "; ".join(why))
+
+
+def _still_and_lowest(log: FlightLog, t: np.ndarray, rest: np.ndarray, ok: np.ndarray) -> tuple[np.ndarray, list[str]]:
+    """Without a thrust command, keep as rest only what stands still and lies at the ground:
+    - still: each horizontal velocity's mean over the window within REST_NOISE_FACTOR x that
+      velocity's noise floor (the 1st percentile of its window spreads): a low pass or a
+      drifting hover moves, a vehicle on the ground does not;
+    - at the ground: a quiet stretch whose median height is nearer the lowest quiet
+      stretch's than the flight's median height (half-way between the two): a hover higher
+      up is not a rest. Not a band from the height's noise: a vehicle rests centimetres apart
+      on a pad and on the floor, and motion capture resolves a tenth of a millimetre."""
+    said = []
+    flying = ok & ~rest  # not even quiet: in the air, whatever the tests below decide
+    vel = [log.series[k] for k in ("vx_ned_m_s", "vy_ned_m_s") if log.has(k)]
+    for s in vel:
+        v_at = np.interp(t, s.t_s, s.v)
+        mean, sd = window_stats(t, v_at, REST_WINDOW_S / 2, REST_WINDOW_S / 2)
+        good = np.isfinite(sd)
+        if good.sum() >= 3:
+            noise = max(float(np.percentile(sd[good], NOISE_FLOOR_PERCENTILE)), np.finfo(float).tiny)
+            rest &= np.abs(mean) <= REST_NOISE_FACTOR * noise
+    if vel:
+        said.append("standing still (horizontal velocity within its noise)")
+    if not log.has("z_ned_m"):
+        return rest, said
+    z = log.series["z_ned_m"]
+    z_at = np.interp(t, z.t_s, z.v)
+    stretches = [(a, b) for a, b in intervals_from_mask(t, rest) if b - a >= REST_WINDOW_S / 2]
+    if not stretches:
+        return rest, said
+    levels = [float(np.median(z_at[(t >= a) & (t <= b)])) for a, b in stretches]
+    ground_z = max(levels)  # NED: the lowest quiet stretch
+    if not flying.any():
+        return rest, said
+    flight_h = ground_z - float(np.median(z_at[flying]))  # the flight's typical height above it
+    for (a, b), med in zip(stretches, levels):
+        if ground_z - med > 0.5 * flight_h:  # nearer the flight's height than the ground's
+            rest &= ~((t >= a) & (t <= b))
+    said.append(f"nearer the lowest quiet stretch's height than the flight's ({flight_h:.3g} m above it)")
+    return rest, said
 
 
 def _at_ground_level(z, ground: list[Interval], air: list[Interval]) -> tuple[list[Interval], str]:

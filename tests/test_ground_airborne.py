@@ -141,6 +141,30 @@ def test_shipped_logs(shared_data):
     assert "height leaves the ground level" in a.detail
 
 
+def _without_thrust(log):
+    return FlightLog({k: v for k, v in log.series.items() if k != "thrust_ref_norm"}, log.segments,
+                     {k: v for k, v in log.meta.items() if k != "airborne_intervals_s"})
+
+
+def test_without_a_thrust_command_a_quiet_hover_or_low_pass_is_not_the_ground(shared_data):
+    # nothing says the ground carries the weight: a simulator's IMU is as quiet in the air as
+    # at rest, so quiet alone put 18-30 s of these 60 s flights on the ground (and a median-
+    # height rule kept the low passes there); a rest must also stand still, at the ground
+    from ground.readers import read_log
+
+    for case in ("none", "ground_effect", "drag", "battery_sag"):
+        log = _without_thrust(read_log(shared_data / "rotorpy" / f"cf_{case}_id.tlog"))
+        a = detect(log)
+        assert a.intervals_s == (log.t_range_s,), (case, a)
+    # the real Crazyflie rests 1.7 cm apart before and after (pad, floor): both are the ground,
+    # and the flight between is found as with its thrust command
+    full = read_log(shared_data / "real" / "crazyflie_vicon_star_fast.csv.gz")
+    full.meta.pop("airborne_intervals_s")
+    (w0, w1), = detect(full).intervals_s
+    (t0, t1), = detect(_without_thrust(full)).intervals_s
+    assert t0 == pytest.approx(w0, abs=0.1) and t1 == pytest.approx(w1, abs=0.1)
+
+
 def test_against_px4s_land_detector(shared_data):
     # PX4's own land detector (vehicle_land_detected) taken out of the log: the data put the
     # flight inside its airborne time, lifting off once the command nears the hover (PX4
