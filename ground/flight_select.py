@@ -158,7 +158,7 @@ def segments(log: FlightLog, opts: InputOptions) -> list[Uniform]:
     check_modes(log, opts.modes)
     info = {"native_rate_hz": native_rates(log, names), "time_base": log.meta.get("time_base"),
             "t_offset_s": float(log.meta.get("t_offset_s", 0.0)), "modes_in_log": modes_in_log(log),
-            "selection": opts.describe()}
+            "selection": opts.describe(), "airborne_selected": opts.airborne}
     try:
         air = detect(log, opts.hover_thrust_norm)
     except MissingSignals as e:

@@ -18,6 +18,7 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
+from ground.airborne import REST_WINDOW_S
 from ground.names import ACCEL_NED, COMMANDS, INPUT, OUTPUT, SUBSYSTEMS
 from ground.uniform import Uniform
 
@@ -80,6 +81,17 @@ def native_rate(info: Mapping[str, Any], name: str) -> float | None:
     return min(got) if got else None
 
 
+def _ground_s(f: Uniform, air: Mapping[str, Any]) -> float:
+    """Time of segment f outside the airborne intervals [s]."""
+    t = f.t_s
+    if t.size < 2:
+        return 0.0
+    inside = np.zeros(t.size, bool)
+    for a, b in air.get("intervals_s") or []:
+        inside |= (t >= a) & (t <= b)
+    return float(np.sum(~inside)) * f.dt_s
+
+
 def input_verdicts(flights: Sequence[Uniform], signals: Sequence[str] | None = None) -> list[Verdict]:
     """Per flight file: time base, segments kept, airborne source, accelerometer handling,
     and the native rate of each used signal against the grid (upsampled or not)."""
@@ -97,6 +109,13 @@ def input_verdicts(flights: Sequence[Uniform], signals: Sequence[str] | None = N
         air = info.get("airborne")
         if air is not None:
             out.append(Verdict("info", "airborne", f"{src}: airborne from {air['source']}: {air['detail']}"))
+            ground_s = 0.0 if info.get("airborne_selected", True) else sum(_ground_s(f, air) for f in segs)
+            # the detection's own resolution is a rest window: less is not a finding
+            if ground_s >= REST_WINDOW_S:
+                out.append(Verdict("warning", "ground_time", f"{src}: {ground_s:.1f} s of the {kept:.1f} s kept are on "
+                                   f"the ground (airborne from {air['source']}): there the ground, not the thrust, "
+                                   "holds the vehicle, and a fit maps commands it answered (--airborne leaves "
+                                   "them out)"))
         acc = info.get("accelerometer")
         if acc:
             if acc.get("bias_m_s2") is not None:

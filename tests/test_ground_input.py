@@ -115,6 +115,22 @@ def test_a_sparse_signal_refuses_only_what_has_a_delay_to_place(tmp_path, record
     assert main(["fit", *rol, "--out", str(tmp_path / "r.yaml"), *base, "--roll", "none"]) == 0
 
 
+def test_ground_time_in_a_fit_without_airborne_is_flagged(tmp_path):
+    from ground import quality
+
+    log, _, _ = _noisy_imu_log((0.0, 0.0, 0.0))  # 3 s on the ground, then 9 s of hover
+    p = tmp_path / "rest_then_hover.npz"
+    log.save_npz(p)
+    for airborne, want in ((False, 3.0), (True, None)):
+        flights = load_flights([p], InputOptions(rate_hz=50.0, airborne=airborne))
+        got = [v for v in quality.input_verdicts(flights) if v.code == "ground_time"]
+        if want is None:
+            assert not got
+        else:
+            (v,) = got
+            assert v.level == "warning" and f"{want:.1f} s of the" in v.message and "--airborne" in v.message
+
+
 def _noisy_imu_log(bias, rate_hz=400.0, grid_hz=50.0, duration_s=12.0):
     """Rest on the ground for 3 s (landed state logged), then hover; the accelerometer at
     rate_hz carries a constant bias, white noise and rotor vibration far above grid_hz."""
