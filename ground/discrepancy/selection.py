@@ -347,7 +347,8 @@ def select(model, id_data: FlightData, ho_data: FlightData, max_effects: int = 3
             fit = C.fit(cls, ctx_id, r_id, offset=off_id)
             ev = judge(fit, ctx_id, r_id, ctx_ho, r_ho, min_gain, off_id=off_id, off_ho=off_ho)
             if not ev.passed and not rounds:
-                detectable[cls.NAME] = C.smallest_detectable(cls, ctx_id, r_id, min_gain)
+                if not C.structural_problem(cls, ctx_id) and cls.TYPICAL.get(cls.MAIN):  # else: said why
+                    detectable[cls.NAME] = C.smallest_detectable(cls, ctx_id, r_id, min_gain)
                 why = fit.reason if not fit.identifiable else C.not_identifiable_reason(cls, ctx_id, r_id)
                 if why:
                     not_ident[cls.NAME] = why
