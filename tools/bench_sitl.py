@@ -392,8 +392,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{'model':<8} {'layer':<14} {'lockstep x':>10} {'vs bare':>7} {'us/tick over bare':>17}")
     for name, r in out["models"].items():
         for layer, x in r["lockstep"]["layers"].items():
-            print(f"{name:<8} {layer:<14} {x['speedup']:>10.1f} {x['vs_bare']:>7.2f} {x['us_per_tick_over_bare']:>17.2f}"
-                  f"   {LAYERS[layer]}")
+            print(f"{name:<8} {layer:<14} {x['speedup']:>10.1f} {x['vs_bare']:>7.2f} "
+                  f"{x['us_per_tick_over_bare']:>17.2f}   {LAYERS[layer]}")
     for name, r in out["models"].items():
         for v in r.get("n_vehicles", []):
             print(f"{name:<8} N = {v['n']:>3}: {v['vehicle_ticks_per_s']:>8.0f} vehicle-ticks/s "

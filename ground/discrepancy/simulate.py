@@ -26,7 +26,7 @@ import numpy as np
 from ground import derived
 from ground.flightlog import FlightLog, MissingSignals, Series
 from ground.input_options import DEFAULT_MAX_GAP_S, InputOptions
-from ground.names import COMMANDS  # noqa: F401  (shared names; the workflow imports it from here)
+from ground.names import COMMANDS, SUBSYSTEMS  # noqa: F401  (COMMANDS: the workflow imports it from here)
 from models import frames
 from models.augmented import EffectOverlay, reanchor
 from models.effects import Effect, EffectSet
@@ -233,7 +233,7 @@ def settle_time(model) -> float:
     if cfg is None or not hasattr(cfg, "subsystem"):
         return DEFAULT_SETTLE_S
     out = 0.0
-    for sub in ("roll", "pitch", "yaw_rate", "thrust"):
+    for sub in SUBSYSTEMS:
         s = cfg.subsystem(sub)
         if isinstance(s.pm, Fopdt):
             out = max(out, s.pm.td_s + SETTLE_TIME_CONSTANTS * s.pm.tp_s)
