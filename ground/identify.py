@@ -348,6 +348,11 @@ def simulate_subsystem(sub: Any, use: str, u: np.ndarray, y: np.ndarray, dt_s: f
 THESIS_HYBRID = {"roll": "pm", "pitch": "pm", "yaw_rate": "pm", "thrust": "gp"}
 
 
+# The grid rate FitOptions.gp_candidates are decimations of: the thesis's lags were chosen at
+# these sample times, which describe the loops, not the log's rate
+GP_CANDIDATES_REF_HZ = 100.0
+
+
 @dataclass(frozen=True)
 class FitOptions:
     methods: dict[str, str] = field(default_factory=lambda: {s: "both" for s in SUBSYSTEMS})  # pm|gp|both|none
@@ -358,8 +363,10 @@ class FitOptions:
     lags: int = 2
     gp_n_max: int = 1000
     gp_hyper_subset: int | None = 400
-    # GP-NARX sample-rate candidates (decimations of the flight rate), chosen per subsystem by
-    # free-run RMSE on the last `gp_holdout` of each identification record (see select_gp);
+    # GP-NARX sample-rate candidates, chosen per subsystem by free-run RMSE on the last
+    # `gp_holdout` of each identification record (see select_gp). They are decimations of a
+    # GP_CANDIDATES_REF_HZ grid: at another grid rate they keep their sample times (0.02, 0.04,
+    # 0.08 s; at 500 Hz decimations 10, 20, 40), never finer than the grid;
     # every candidate uses `lags` (the thesis's L = 2). Letting the hold-out also pick L = 1
     # (tried) helped the noise-free yaw-rate GP but leaves the thesis's model structure.
     gp_candidates: dict[str, tuple[int, ...]] = field(default_factory=lambda: {
@@ -637,7 +644,8 @@ def fit_hybrid(flights: Sequence[Uniform], opts: FitOptions | None = None,
             # one stream per subsystem: a subsystem's GP does not change with which others are fitted
             rng = np.random.default_rng([opts.seed, SUBSYSTEMS.index(sub)])
             odd = (pm.model.bias, 0.0) if sub in opts.gp_odd else None
-            candidates = tuple((dec, opts.lags) for dec in opts.gp_candidates.get(sub, (1,)))
+            decs = (max(1, round(d / (GP_CANDIDATES_REF_HZ * dt))) for d in opts.gp_candidates.get(sub, (1,)))
+            candidates = tuple((dec, opts.lags) for dec in dict.fromkeys(decs))
             g, g_mean, scores = select_gp(data, dt, td, candidates, opts, rng, progress, odd, pm.model,
                                           split=(fit_part, hold_part))
             gp, gp_dt = g.model, g.dt_s

@@ -146,6 +146,17 @@ def _without(u: Uniform, *names) -> Uniform:
     return Uniform(u.t_s, {k: v for k, v in u.cols.items() if k not in names}, dict(u.meta))
 
 
+@pytest.mark.parametrize("rate_hz", [100.0, 200.0])
+def test_the_gp_sample_time_is_the_same_at_any_grid_rate(rate_hz):
+    """GP-NARX candidates are sample times (decimations of a 100 Hz grid), not decimations of
+    whatever grid the log came on: a 200 Hz log's roll GP samples at 0.04 s, as a 100 Hz one's."""
+    rng = np.random.default_rng(4)
+    f = uniform_from_log(fly(identification_experiment("roll", 10.0, rate_hz=rate_hz, rng=rng), rng=rng))
+    opts = replace(FAST, methods={"roll": "gp", "pitch": "none", "yaw_rate": "none", "thrust": "none"})
+    _, summary = fit_hybrid([f], opts)
+    assert summary.rows["roll"]["gp"]["sample_time_s"] == pytest.approx(0.04)
+
+
 def test_subsystem_without_its_signals_is_kept_from_the_base_model(synthetic):
     ident, _ = synthetic
     flights = [_without(f, "yaw_rate_ref_rad_s") for f in ident]
