@@ -155,6 +155,29 @@ def test_a_reset_is_left_out_for_as_long_as_the_model_remembers_it(base):
     assert first == math.ceil(settle_time(slow) * RATE_HZ - 1e-9)
 
 
+def test_an_effect_acting_in_one_regime_is_not_called_absorbed_by_the_rest_of_the_flight(base):
+    """A joint refit's last effect is dropped as absorbed when it moves the prediction by less
+    than the floor where it acts; a ground effect that acts only in the low passes is measured
+    there, not averaged over the flight and all six signals."""
+    from ground.discrepancy.selection import FLOOR, SCALE, SIGNALS, absorbed
+
+    d = flight_data(fly_hidden((), DURATION_S, RATE_HZ, MOCAP, 3))
+    ctx = C.Context(d, simulate(base, d), base.hover_thrust_norm)
+    az = SIGNALS.index("az_ned_m_s2")
+    h = d.height_m[ctx.idx]
+    found = 0
+    for r in np.geomspace(0.02, 0.25, 25):
+        ge = E.GroundEffect(float(r))
+        dn = C.delta(ge, ctx) / SCALE
+        diluted = float(np.sqrt(np.mean(dn ** 2)))  # the old measure: every sample, six signals
+        low = h < 4.0 * r  # two rotor diameters: where ground effect acts
+        if diluted < FLOOR and low.any() and np.sqrt(np.mean(dn[low, az] ** 2)) >= 2.0 * FLOOR:
+            assert not absorbed(ge, ctx), r
+            found += 1
+    assert found, "no rotor radius between the old and the new measure on this flight"
+    assert absorbed(E.GroundEffect(0.01), ctx)  # a 1 cm rotor at these heights: nothing to do
+
+
 def test_anchored_simulation_of_the_true_model_is_exact():
     hidden = HIDDEN["linear_drag"]
     d = flight_data(fly_hidden((hidden,), 10.0, RATE_HZ, seed=1))

@@ -130,6 +130,16 @@ def _ll(n_eff: float, before: np.ndarray, after: np.ndarray) -> float:
     return float(n_eff * math.log(max(_sse(after), floor) / max(_sse(before), floor)))
 
 
+def absorbed(effect: E.Effect, ctx: C.Context) -> bool:
+    """True when `effect`, refitted jointly with those named before it, moves the prediction
+    by less than FLOOR where it acts: it was only patching an earlier fit. Judged on the
+    signals and samples it moves (as `judge`), not diluted by those it never touches (a drag
+    on ax/ay, a ground effect in the low passes)."""
+    dn = C.delta(effect, ctx) / SCALE
+    acted, where = C.moved(dn)
+    return not where.any() or float(np.sqrt(np.mean(dn[where][:, acted] ** 2))) < FLOOR
+
+
 def judge(fit: C.CandidateFit, ctx_id: C.Context, r_id: np.ndarray, ctx_ho: C.Context, r_ho: np.ndarray,
           min_gain: float = MIN_GAIN, folds: int = FOLDS, off_id: np.ndarray | None = None,
           off_ho: np.ndarray | None = None) -> Evidence:
@@ -396,9 +406,7 @@ def select(model, id_data: FlightData, ho_data: FlightData, max_effects: int = 3
             current = tuple(C.joint_refit(list(current), base_ctx, base_r, keep=REFINE))
             for ev, eff in zip(chosen, current):
                 ev.fit.effect, ev.fit.params = eff, eff.params()
-            # an effect the joint refit no longer needs was only patching an earlier fit
-            size = float(np.sqrt(np.mean((C.delta(current[-1], base_ctx) / SCALE) ** 2)))
-            if size < FLOOR:
+            if absorbed(current[-1], base_ctx):
                 chosen.pop()
                 verified.pop(best.name, None)
                 ambiguous.pop(best.name, None)
