@@ -20,6 +20,7 @@ import argparse
 import json
 import math
 import os
+import socket
 import struct
 import sys
 import time
@@ -40,6 +41,9 @@ def offset_to_latlon(lat_deg: float, lon_deg: float, alt_m: float, north_m: floa
             lon_deg + math.degrees(east_m / (n_radius * math.cos(phi))))
 
 
+RCVBUF_BYTES = 4 << 20
+
+
 class Vehicle:
     def __init__(self, connect: str, sysid: int = 255, wall_timeout_s: float = 300.0,
                  signing_key: bytes | None = None):
@@ -47,6 +51,15 @@ class Vehicle:
             os.environ["MAVLINK20"] = "1"
             mavutil.set_dialect("ardupilotmega")
         self.m = mavutil.mavlink_connection(connect, source_system=sysid, source_component=190)
+        # a lockstep vehicle sends tens of times faster than real time: a receive buffer the
+        # size of the emulator's own (sitl/link.py) keeps a reply (COMMAND_ACK, MISSION_REQUEST)
+        # from being dropped behind telemetry while this script waits for the CPU
+        port = getattr(self.m, "port", None)
+        if isinstance(port, socket.socket):
+            try:
+                port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RCVBUF_BYTES)
+            except OSError:
+                pass
         if signing_key is not None:
             self.m.setup_signing(signing_key, sign_outgoing=True)
         self.wall_timeout_s = wall_timeout_s
