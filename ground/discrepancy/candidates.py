@@ -247,14 +247,15 @@ def _share(dl: np.ndarray, ctx: Context, resid: np.ndarray) -> float:
 
 
 def information(cls: type[E.Effect], ctx: Context, resid: np.ndarray,
-                size: dict[str, float] | None = None) -> tuple[float, float]:
+                size: dict[str, float] | None = None, dl: np.ndarray | None = None) -> tuple[float, float]:
     """(snr², needed): the squared signal-to-noise ratio an effect of typical size (cls.TYPICAL,
     or those parameters replaced by `size`) would leave on this flight, against the current
     residual's noise and with the effective sample size of that (correlated) residual;
     `needed` is what a named effect must reach (EVIDENCE + k ln n_eff, the selection's ΔBIC
     test). For an effect that nests another (wind nests rotor drag) only the part beyond the
-    nested one counts."""
-    dl = _sized_delta(cls, ctx, size)
+    nested one counts. `dl`: that effect's _sized_delta, when the caller has it already."""
+    if dl is None:
+        dl = _sized_delta(cls, ctx, size)
     sig = noise_sigma(resid, ctx)
     r = resid[ctx.idx] / SCALE
     n_eff = effective_n(r / sig)
@@ -268,7 +269,8 @@ def information(cls: type[E.Effect], ctx: Context, resid: np.ndarray,
 DETECTABLE_STEPS = 7
 
 
-def smallest_detectable(cls: type[E.Effect], ctx: Context, resid: np.ndarray, min_gain: float) -> float | None:
+def smallest_detectable(cls: type[E.Effect], ctx: Context, resid: np.ndarray,
+                        min_gain: float) -> float | None:
     """The smallest size of the effect's main parameter (its magnitude; parameters in the same
     unit in their typical proportion, the rest typical) that this flight would have named:
     evidence (snr² ≥ needed, `information`) and a held-out gain of min_gain (`_share`). What a
@@ -290,10 +292,11 @@ def smallest_detectable(cls: type[E.Effect], ctx: Context, resid: np.ndarray, mi
     def scaled(x: float) -> dict[str, float]:
         return {k: r * x for k, r in same.items()}
 
-    s1, needed = information(cls, ctx, resid, scaled(typ))
+    d1 = _sized_delta(cls, ctx, scaled(typ))
+    s1, needed = information(cls, ctx, resid, dl=d1)
     s2, _ = information(cls, ctx, resid, scaled(2.0 * typ))
     if s1 > 0.0 and abs(s2 / s1 - 4.0) < 0.04:
-        g1 = _share(_sized_delta(cls, ctx, scaled(typ)), ctx, resid)
+        g1 = _share(d1, ctx, resid)
         if not 0.0 < g1 < 1.0 or not 0.0 < min_gain < 1.0:
             return None
         # E_d ∝ size²: the size whose share of the residual is min_gain
@@ -302,8 +305,9 @@ def smallest_detectable(cls: type[E.Effect], ctx: Context, resid: np.ndarray, mi
         return x if x <= hi else None
 
     def named(x: float) -> bool:
-        snr2, need = information(cls, ctx, resid, scaled(x))
-        return snr2 >= need and _share(_sized_delta(cls, ctx, scaled(x)), ctx, resid) >= min_gain
+        dl = _sized_delta(cls, ctx, scaled(x))
+        snr2, need = information(cls, ctx, resid, dl=dl)
+        return snr2 >= need and _share(dl, ctx, resid) >= min_gain
 
     lo = max(abs(spec.lo), hi * 1e-3) if spec.lo >= 0 else hi * 1e-3
     if not named(hi):
