@@ -275,9 +275,10 @@ def smallest_detectable(cls: type[E.Effect], ctx: Context, resid: np.ndarray,
     unit in their typical proportion, the rest typical) that this flight would have named:
     evidence (snr² ≥ needed, `information`) and a held-out gain of min_gain (`_share`). What a
     failed candidate rules out is "not this big or bigger", and whether that covers a vehicle
-    depends on the vehicle (a 6 cm rotor's ground effect is 50 x a 2.3 cm one's in snr²). None when no size in the plausible range would be named, or the
-    effect has no main size. An effect linear in it (snr² ∝ size²: checked at twice the size)
-    is solved in closed form; another by bisection, taken as growing with the size."""
+    depends on the vehicle (a 6 cm rotor's ground effect is 50 x a 2.3 cm one's in snr²).
+    None when no size in the plausible range would be named, or the effect has no main size.
+    An effect linear in it (snr² ∝ size²: checked at twice the size) is solved in closed form;
+    another by bisection, taken as growing with the size."""
     main = cls.MAIN
     if not main or not cls.TYPICAL.get(main) or structural_problem(cls, ctx):
         return None
